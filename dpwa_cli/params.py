@@ -1,0 +1,51 @@
+"""Reading ``params.yaml`` for the stages and the CLI (library code takes typed arguments instead)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from dpwa_cli.errors import DpwaError
+
+_MISSING = object()
+
+
+def load(path: str | Path = "params.yaml") -> dict[str, Any]:
+    """Load a params file; a missing or malformed file is a one-line error."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise DpwaError(f"{path}: params file not found") from None
+    except yaml.YAMLError as exc:
+        raise DpwaError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise DpwaError(f"{path}: expected a mapping of parameter groups at the top level")
+    return data
+
+
+def get(params: Mapping[str, Any], key: str, default: Any = _MISSING, kind: type | tuple | None = None) -> Any:
+    """The value at dotted ``key``; DpwaError naming the key if absent (and no default) or mistyped."""
+    node: Any = params
+    for part in key.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            if default is not _MISSING:
+                return default
+            raise DpwaError(f"params.yaml: missing key {key}")
+        node = node[part]
+    if kind is not None and not isinstance(node, kind) or (kind in (int, float) and isinstance(node, bool)):
+        names = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
+        raise DpwaError(f"params.yaml: {key} must be {names}, got {node!r}")
+    return node
+
+
+def set_dotted(params: dict[str, Any], key: str, value: Any) -> None:
+    """Override dotted ``key`` in place (CLI options such as ``--frames``)."""
+    node = params
+    *parents, last = key.split(".")
+    for part in parents:
+        node = node.setdefault(part, {})
+    node[last] = value

@@ -1,0 +1,54 @@
+# The dpwa pipeline. Each stage: one thin script in stages/, the params keys it reads, its outputs.
+stages:
+  fetch:
+    cmd: python -m stages.fetch
+    deps:
+      - stages/fetch.py
+      - dpwa_cli/data/fetch.py
+      - dpwa_cli/data/manifest.json
+    params:
+      - data.source
+      - data.mirror_dir
+      - data.split_map
+      - data.split_maps
+    outs:
+      - data/raw/multiwoz
+
+  preprocess:
+    cmd: python -m stages.preprocess
+    deps:
+      - stages/preprocess.py
+      - data/raw/multiwoz
+      - dpwa_cli/data/convlab.py
+      - dpwa_cli/data/tables.py
+      - dpwa_cli/multiwoz/ontology.py
+      - dpwa_cli/multiwoz/db.py
+      - dpwa_cli/multiwoz/dst.py
+      - dpwa_cli/multiwoz/state.py
+      - dpwa_cli/multiwoz/replay.py
+    params:
+      - data.split_map
+      - data.split_maps
+    outs:
+      - data/processed
+    metrics:
+      - metrics/preprocess.json
+
+  vocab:
+    cmd: python -m stages.vocab
+    deps:
+      - stages/vocab.py
+      - data/processed
+      - data/raw/multiwoz
+      - dpwa_cli/multiwoz/actions.py
+    params:
+      - vocab.size
+      - vocab.recipe
+      - vocab.counts
+    outs:
+      - data/vocab
+    metrics:
+      - metrics/data.json
+
+metrics:
+  - metrics/data.json

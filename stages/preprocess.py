@@ -1,0 +1,81 @@
+"""Stage `preprocess`: replay each split through our DST into state–action Parquet tables."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from pathlib import Path
+
+from rich.progress import Progress
+
+from dpwa_cli import metrics, params
+from dpwa_cli.data import tables
+from dpwa_cli.data.convlab import load_split
+from dpwa_cli.atomic import atomic_path
+from dpwa_cli.errors import DpwaError, exit_on_error
+from dpwa_cli.multiwoz.db import Database
+from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
+from dpwa_cli.multiwoz.replay import replay_split
+
+SPLITS = ("train", "val", "test")
+DATASET_VERSION = "multiwoz-2.0/convlab-act"
+
+
+def split_map(p: dict) -> dict[str, str]:
+    """The raw file serving as each split, from ``data.split_map`` and ``data.split_maps``."""
+    name = params.get(p, "data.split_map", kind=str)
+    maps = params.get(p, "data.split_maps", kind=dict)
+    if name not in maps:
+        raise DpwaError(f"params.yaml: data.split_map must be one of {sorted(maps)}, got {name!r}")
+    mapping = maps[name]
+    for split in SPLITS:
+        params.get(p, f"data.split_maps.{name}.{split}", kind=str)
+    return {split: mapping[split] for split in SPLITS}
+
+
+def run(p: dict, raw_dir: Path, out_dir: Path, metrics_path: Path, progress: bool = True) -> dict:
+    """Build the three tables and the data metrics; returns the metrics."""
+    mapping = split_map(p)
+    db = Database.load(raw_dir / "db")
+    dst = RuleDST(ValueNormalizer.from_database(db))
+    loaded = {split: load_split(raw_dir / mapping[split]) for split in SPLITS}
+    result: dict = {"split_map": params.get(p, "data.split_map")}
+    with atomic_path(out_dir) as tmp_dir, Progress(disable=not progress, transient=True) as bar:
+        tmp_dir.mkdir()
+        for split, dialogues in loaded.items():
+            task = bar.add_task(f"preprocess {split}", total=len(dialogues))
+            rows, stats = replay_split(dialogues, dst, db, lambda t=task: bar.advance(t))
+            source = raw_dir / mapping[split]
+            meta = {
+                "dataset_version": DATASET_VERSION,
+                "split": split,
+                "source_file": mapping[split],
+                "source_sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
+                "split_map": json.dumps(mapping, sort_keys=True),
+            }
+            tables.write(tables.build_table(rows, meta), tmp_dir / f"{split}.parquet")
+            result[split] = {
+                "dialogues": stats.dialogues,
+                "system_turns": stats.system_turns,
+                "rows": stats.rows,
+                "empty_system_acts": stats.empty_system_acts,
+                **stats.agreement.as_metrics(),
+            }
+    metrics.write(metrics_path, result)
+    return result
+
+
+@exit_on_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
+    parser.add_argument("--raw", type=Path, default=Path("data/raw/multiwoz"))
+    parser.add_argument("--out", type=Path, default=Path("data/processed"))
+    parser.add_argument("--metrics", type=Path, default=Path("metrics/preprocess.json"))
+    args = parser.parse_args()
+    run(params.load(args.params), args.raw, args.out, args.metrics)
+
+
+if __name__ == "__main__":
+    main()
