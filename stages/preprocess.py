@@ -10,10 +10,10 @@ from pathlib import Path
 from rich.progress import Progress
 
 from dpwa_cli import metrics, params
-from dpwa_cli.data import tables
-from dpwa_cli.data.convlab import load_split
 from dpwa_cli.atomic import atomic_path
-from dpwa_cli.errors import DpwaError, exit_on_error
+from dpwa_cli.data import splits, tables
+from dpwa_cli.data.convlab import load_split
+from dpwa_cli.errors import exit_on_error
 from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
 from dpwa_cli.multiwoz.replay import replay_split
@@ -24,14 +24,7 @@ DATASET_VERSION = "multiwoz-2.0/convlab-act"
 
 def split_map(p: dict) -> dict[str, str]:
     """The raw file serving as each split, from ``data.split_map`` and ``data.split_maps``."""
-    name = params.get(p, "data.split_map", kind=str)
-    maps = params.get(p, "data.split_maps", kind=dict)
-    if name not in maps:
-        raise DpwaError(f"params.yaml: data.split_map must be one of {sorted(maps)}, got {name!r}")
-    mapping = maps[name]
-    for split in SPLITS:
-        params.get(p, f"data.split_maps.{name}.{split}", kind=str)
-    return {split: mapping[split] for split in SPLITS}
+    return splits.from_data_params(params.get(p, "data", kind=dict)).as_dict()
 
 
 def run(p: dict, raw_dir: Path, out_dir: Path, metrics_path: Path, progress: bool = True) -> dict:
