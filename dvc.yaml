@@ -5,6 +5,7 @@ stages:
     deps:
       - stages/fetch.py
       - dpwa_cli/data/fetch.py
+      - dpwa_cli/data/splits.py
       - dpwa_cli/data/manifest.json
     params:
       - data.source

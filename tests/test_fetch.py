@@ -407,7 +407,11 @@ def test_stage_error_is_one_line(tmp_path: Path, monkeypatch, capsys) -> None:
 
 @pytest.mark.parametrize(
     ("data", "key"),
-    [({"source": "ftp"}, "data.source"), ({"splits": {"train": "x.zip"}}, "data.splits.train")],
+    [
+        ({"source": "ftp"}, "data.source"),
+        ({"split_maps": {"paper": {"train": "x.zip"}}}, "data.split_maps.paper.train"),
+        ({"split_map": "nope"}, "data.split_map"),
+    ],
 )
 def test_stage_bad_params(tmp_path: Path, capsys, data: dict, key: str) -> None:
     assert stage.main(["--params", str(_params(tmp_path, data)), "--out", str(tmp_path)]) == 1
@@ -459,7 +463,7 @@ def test_stage_fetches_mirror_profile(tmp_path: Path, monkeypatch, capsys) -> No
     data = {
         "source": "mirror",
         "mirror_dir": os.path.relpath(MIRROR, tmp_path / "repo"),
-        "splits": {"train": "val.json.zip", "val": "test.json.zip", "test": "test.json.zip"},
+        "split_map": "mirror",
     }
     params = _params(tmp_path / "repo", data)
     out = tmp_path / "raw" / "multiwoz"
@@ -480,5 +484,5 @@ def test_stage_hints_at_mirror_profile(tmp_path: Path, monkeypatch, capsys) -> N
     params = _params(tmp_path, {"source": "mirror", "mirror_dir": "mirror"})
     assert stage.main(["--params", str(params), "--out", str(tmp_path / "raw")]) == 1
     err = capsys.readouterr().err
-    assert err.startswith("error: data.splits: train.json.zip is not in the mirror")
+    assert err.startswith("error: data.split_map: train.json.zip is not in the mirror")
     assert "mirror profile" in err

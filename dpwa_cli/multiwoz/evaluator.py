@@ -1,0 +1,241 @@
+"""The strict task evaluator (REFERENCE-CONVLAB §5.1 with the DESIGN §3 decisions) and r_Human.
+
+*Success* here is the evaluator's notion: every requested slot was informed and every required
+booking was made, with a real DB reference, on an entity that satisfies the goal's constraints.
+*Complete* (the simulated user is satisfied) is the user simulator's notion and lives there.
+
+Decisions, where the reference is quirky or silent:
+
+* **cur_domain** is the last real domain named by the user or the system. For a system act,
+  all its keys update cur_domain first (the last real domain in act order wins), then its slots
+  are read, so a ``Booking-Book`` listed before ``Restaurant-Inform`` in the same act books the
+  restaurant.
+* **Bookings**: any slot ``Ref`` of an intent Book/Inform/OfferBook/OfferBooked whose value is
+  exactly 8 ASCII digits and below the domain's DB size books that DB row
+  (:func:`dpwa_cli.multiwoz.db.booking_ref`), for the act's own domain, or for cur_domain when
+  the act is ``Booking-*``. Only hotel, restaurant and train can be booked. The first booking of
+  a domain stands (later refs are ignored, as in the reference). Free-text refs book nothing.
+* **Book rate**: goal domains with a non-empty ``book`` and ``info`` are scored: 0 without a
+  booking, else the fraction of ``info`` constraints the booked entity satisfies under the DB's
+  semantics (leaveAt: entity >= goal, arriveBy: entity <= goal, others case-insensitive equal,
+  ``dontcare`` always satisfied). Unlike the reference, ``name``, ``departure`` and
+  ``destination`` are scored too: our DB honours them, so sampled goals are feasible on them and
+  booking another venue or another route is a failure. None when no domain is scored.
+* **Inform**: informed slots come from ``<Domain>-Inform/Recommend/OfferBook/OfferBooked`` acts,
+  abbreviations mapped to full names. TP = requested slots informed; FN = requested slots not
+  informed; FP = informed *requestable* slots (:data:`REQUESTABLE`, full names) that the goal
+  neither requests nor constrains, in any domain (a goal domain or not). The reference's
+  requestable lists hold abbreviations, so only slots whose abbreviation equals the full name
+  could ever count as FP; here every requestable slot can. ``Ref`` and ``choice`` are not
+  requestable. recall = TP/(TP+FN) (None without reqt); precision = TP/(TP+FP) (None when
+  TP+FP = 0); F1 = harmonic mean, 0 when recall is 0, None when recall is None.
+* **success** = (recall is None or 1) and (book rate is None or 1) and not both None.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from dpwa_cli.errors import DpwaError
+from dpwa_cli.multiwoz.goals import Goal
+from dpwa_cli.multiwoz.ontology import BOOK_DOMAINS, DOMAINS, abbr_to_full
+
+# Slots a goal can request, per domain (REFERENCE §4.1 reqt table), full names.
+REQUESTABLE: dict[str, frozenset[str]] = {
+    "attraction": frozenset({"address", "area", "entrance fee", "phone", "postcode", "type"}),
+    "hospital": frozenset({"address", "phone", "postcode"}),
+    "hotel": frozenset({
+        "address", "area", "internet", "parking", "phone", "postcode", "pricerange", "stars",
+        "type",
+    }),
+    "police": frozenset({"address", "phone", "postcode"}),
+    "restaurant": frozenset({"address", "area", "food", "phone", "postcode", "pricerange"}),
+    "taxi": frozenset({"car type", "phone"}),
+    "train": frozenset({"arriveBy", "duration", "leaveAt", "price", "trainID"}),
+}
+INFORM_INTENTS: frozenset[str] = frozenset({"Inform", "Recommend", "OfferBook", "OfferBooked"})
+REF_INTENTS: frozenset[str] = frozenset({"Book", "Inform", "OfferBook", "OfferBooked"})
+
+_REAL = {d.capitalize(): d for d in DOMAINS}
+_BOOKABLE = frozenset(BOOK_DOMAINS)
+# Act key -> (DA domain, intent, real lower-case domain or None); filled lazily, bounded.
+_KEYS: dict[str, tuple[str, str, str | None]] = {}
+_KEY_CACHE_LIMIT = 10_000
+
+
+def _parse_key(key: str) -> tuple[str, str, str | None]:
+    parsed = _KEYS.get(key)
+    if parsed is None:
+        da_domain, _, intent = key.partition("-")
+        parsed = (da_domain, intent, _REAL.get(da_domain))
+        if len(_KEYS) < _KEY_CACHE_LIMIT:
+            _KEYS[key] = parsed
+    return parsed
+
+
+class Evaluator:
+    """Follows one dialogue's acts and scores it against the goal (see the module docstring)."""
+
+    def __init__(self, db) -> None:
+        """``db``: a :class:`dpwa_cli.multiwoz.db.Database` (booked refs are its row indices)."""
+        self.db = db
+        self.reset(Goal([], {}))
+
+    def reset(self, goal: Goal) -> None:
+        """Start a dialogue towards ``goal`` (not copied; it must not change meanwhile)."""
+        self.goal = goal
+        self.cur_domain: str | None = None
+        self.booked: dict[str, int] = {}          # domain -> booked DB row
+        self.informed: dict[str, set[str]] = {}   # domain -> full slot names the system informed
+
+    def add_user_act(self, act: Mapping[str, list]) -> None:
+        """Note a user act (it only moves cur_domain)."""
+        for key in act:
+            real = _parse_key(key)[2]
+            if real is not None:
+                self.cur_domain = real
+
+    def add_system_act(self, act: Mapping[str, list]) -> None:
+        """Note a system act: cur_domain, informed slots and bookings."""
+        for key in act:
+            real = _parse_key(key)[2]
+            if real is not None:
+                self.cur_domain = real
+        for key, pairs in act.items():
+            da_domain, intent, real = _parse_key(key)
+            inform = real is not None and intent in INFORM_INTENTS
+            for slot, value in pairs:
+                if slot == "Ref":
+                    if intent in REF_INTENTS:
+                        self._book(real if real is not None else
+                                   self.cur_domain if da_domain == "Booking" else None, value)
+                    continue
+                if inform:
+                    full = abbr_to_full(da_domain, slot)
+                    if full is not None:
+                        informed = self.informed.get(real)
+                        if informed is None:
+                            informed = self.informed[real] = set()
+                        informed.add(full)
+
+    def _book(self, domain: str | None, ref: str) -> None:
+        if (domain in _BOOKABLE and domain not in self.booked and len(ref) == 8
+                and ref.isascii() and ref.isdigit() and int(ref) < self.db.size(domain)):
+            self.booked[domain] = int(ref)
+
+    # --- scores ---------------------------------------------------------------------------------
+
+    def _inform_counts(self) -> tuple[int, int, int]:
+        tp = fn = fp = 0
+        spec = self.goal.spec
+        for d in self.goal.domains:
+            informed = self.informed.get(d, ())
+            for s in dict.fromkeys(spec[d]["reqt"]):
+                if s in informed:
+                    tp += 1
+                else:
+                    fn += 1
+        for d, slots in self.informed.items():
+            g = spec.get(d)
+            reqt = g["reqt"] if g else ()
+            info = g["info"] if g else {}
+            requestable = REQUESTABLE.get(d, frozenset())
+            for s in slots:
+                if s in requestable and s not in reqt and s not in info:
+                    fp += 1
+        return tp, fn, fp
+
+    def inform_f1(self) -> tuple[float | None, float | None, float | None]:
+        """(precision, recall, F1) of the informed slots against the requested ones."""
+        tp, fn, fp = self._inform_counts()
+        precision = tp / (tp + fp) if tp + fp else None
+        recall = tp / (tp + fn) if tp + fn else None
+        if recall is None:
+            f1 = None
+        elif tp == 0:
+            f1 = 0.0
+        else:
+            f1 = 2 * precision * recall / (precision + recall)
+        return precision, recall, f1
+
+    def _book_scores(self) -> dict[str, tuple[int, int]]:
+        """Scored domain -> (constraints the booked entity satisfies, constraints); (0, n) unbooked."""
+        out = {}
+        for d in self.goal.domains:
+            g = self.goal.spec[d]
+            if not g["book"] or not g["info"]:
+                continue
+            n = len(g["info"])
+            row = self.booked.get(d)
+            if row is None:
+                out[d] = (0, n)
+            else:
+                out[d] = (sum(self.db.satisfies(d, row, {k: v}) for k, v in g["info"].items()), n)
+        return out
+
+    def book_rate(self) -> float | None:
+        """Mean over the scored domains of the booked entity's constraint share (None: none)."""
+        scores = self._book_scores()
+        if not scores:
+            return None
+        return sum(m / n for m, n in scores.values()) / len(scores)
+
+    def success(self) -> bool:
+        """All requested slots informed and all required bookings right, with something to score."""
+        tp, fn, _ = self._inform_counts()
+        scores = self._book_scores()
+        if tp + fn == 0 and not scores:
+            return False
+        return fn == 0 and all(m == n for m, n in scores.values())
+
+    def info(self) -> dict:
+        """Per-domain details for debugging (JSON-serialisable)."""
+        scores = self._book_scores()
+        domains = {}
+        for d in sorted(set(self.goal.domains) | set(self.informed)):
+            g = self.goal.spec.get(d)
+            informed = self.informed.get(d, set())
+            reqt = list(dict.fromkeys(g["reqt"])) if g else []
+            info = g["info"] if g else {}
+            domains[d] = {
+                "in_goal": g is not None,
+                "reqt": reqt,
+                "informed": sorted(informed),
+                "missing": [s for s in reqt if s not in informed],
+                "extra": sorted(s for s in informed if s in REQUESTABLE.get(d, frozenset())
+                                and s not in reqt and s not in info),
+                "booked_row": self.booked.get(d),
+                "book_score": (scores[d][0] / scores[d][1]) if d in scores else None,
+            }
+        precision, recall, f1 = self.inform_f1()
+        return {
+            "cur_domain": self.cur_domain,
+            "domains": domains,
+            "precision": precision,
+            "recall": recall,
+            "f1": f1,
+            "book_rate": self.book_rate(),
+            "success": self.success(),
+        }
+
+
+@dataclass(frozen=True)
+class HumanReward:
+    """r_Human (REFERENCE §5.3, DESIGN §3): -1 per system turn; the episode's last system turn
+    gets :meth:`final` *instead of* :meth:`step`: +2T on success, -T on failure (T = max_turn)."""
+
+    max_turn: int = 40  # T; counts user and system turns, as in the reference
+
+    def __post_init__(self) -> None:
+        if isinstance(self.max_turn, bool) or not isinstance(self.max_turn, int) \
+                or self.max_turn < 1:
+            raise DpwaError(f"reward.max_turn: expected a positive integer, got {self.max_turn!r}")
+
+    def step(self) -> float:
+        """Reward of a system turn that does not end the episode."""
+        return -1.0
+
+    def final(self, success: bool) -> float:
+        """Reward of the system turn that ends the episode."""
+        return 2.0 * self.max_turn if success else -float(self.max_turn)
