@@ -40,10 +40,12 @@ def one_line_errors(fn):
 @one_line_errors
 def fetch(params: Path = ParamsOpt, dest: Path = typer.Option(Path("data/raw/multiwoz"))) -> None:
     """Fetch the MultiWOZ split files and DBs (mirror copy or pinned download, SHA-256 checked)."""
-    from stages import fetch as stage
+    from dpwa_cli.data.fetch import fetch as fetch_files
+    from stages.fetch import config_from_params
 
-    stage.run(params_io.load(params), dest, params_base=params.parent)
-    console.print(f"fetched into {dest}")
+    config = config_from_params(params)
+    hashes = fetch_files(dest, config)
+    console.print(f"fetched {len(hashes)} files into {dest} (source: {config.source})")
 
 
 @app.command()

@@ -1,0 +1,75 @@
+"""The `dpwa` command line on hand-made fixtures: commands run, errors are one line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from dpwa_cli.cli import app
+from dpwa_cli.data.convlab import save_split
+from dpwa_cli.multiwoz.actions import reference_prefix
+from tests.fixtures.tiny_db import write_db
+
+REPO = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+
+
+@pytest.fixture()
+def workdir(tmp_path: Path, monkeypatch) -> Path:
+    """A working directory with a params file and a tiny raw corpus in data/raw/multiwoz."""
+    tiny = json.loads((REPO / "tests/fixtures/convlab/tiny.json").read_text())
+    raw = tmp_path / "data/raw/multiwoz"
+    write_db(raw / "db")
+    for name in ("train", "val", "test"):
+        save_split(tiny, raw / f"{name}.json.zip")
+    p = yaml.safe_load((REPO / "params.yaml").read_text())
+    p["vocab"]["size"] = len(reference_prefix()) + 2
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(p))
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_preprocess_vocab_inspect(workdir: Path) -> None:
+    result = runner.invoke(app, ["preprocess"])
+    assert result.exit_code == 0, result.output
+    assert (workdir / "data/processed/train.parquet").exists()
+    result = runner.invoke(app, ["vocab"])
+    assert result.exit_code == 0, result.output
+    assert json.loads((workdir / "metrics/data.json").read_text())["vocab"]["size"] > 140
+    result = runner.invoke(app, ["inspect", "state", "TINY001.json", "1"])
+    assert result.exit_code == 0, result.output
+    # the user informed hotel area and stars before system turn 1
+    assert "info/hotel/area=filled" in result.output
+    assert "info/hotel/stars=filled" in result.output
+    assert "user/Hotel-Inform-Area" in result.output
+
+
+def test_inspect_unknown_row_is_one_line_error(workdir: Path) -> None:
+    assert runner.invoke(app, ["preprocess"]).exit_code == 0
+    result = runner.invoke(app, ["inspect", "state", "NOPE", "1"])
+    assert result.exit_code == 1
+    assert "NOPE" in result.output and result.output.strip().count("\n") == 0
+
+
+def test_bad_params_key_is_named(workdir: Path) -> None:
+    p = yaml.safe_load((workdir / "params.yaml").read_text())
+    p["data"]["split_map"] = "nowhere"
+    (workdir / "params.yaml").write_text(yaml.safe_dump(p))
+    result = runner.invoke(app, ["preprocess"])
+    assert result.exit_code == 1
+    assert "data.split_map" in result.output
+    assert not (workdir / "data/processed").exists()
+
+
+def test_fetch_from_a_mirror_directory(workdir: Path, monkeypatch) -> None:
+    """`dpwa fetch` checks the mirror's files against the manifest: a wrong hash is named."""
+    mirror = workdir / "data/raw/multiwoz"
+    monkeypatch.setenv("DPWA_MIRROR", str(mirror))
+    result = runner.invoke(app, ["fetch", "--dest", str(workdir / "out")])
+    assert result.exit_code == 1  # the tiny corpus is not the pinned MultiWOZ file
+    assert "val.json.zip: sha256 mismatch" in result.output
+    assert not (workdir / "out").exists()
