@@ -418,8 +418,10 @@ def test_decode_nooffer_and_select(decoder):
 
 
 def test_decode_taxi(decoder):
-    assert decoder.decode(5, state_with(taxi__leaveAt="10:00")) == {
+    # a time is required (as the reference); the route may be unknown to the user
+    assert decoder.decode(5, state_with(taxi__departure="acorn")) == {
         "Taxi-Inform": [["none", "none"]]}
+    assert decoder.decode(5, state_with(taxi__leaveAt="10:00"))["Taxi-Inform"][0][0] == "Car"
     s = state_with("taxi", taxi__leaveAt="10:00", taxi__departure="acorn",
                    taxi__destination="pizza hut")
     act = decoder.decode(5, s)

@@ -488,19 +488,14 @@ class ActionDecoder:
         return [["Ref", booking_ref(rows[0])]]
 
     def _taxi(self, belief: Mapping) -> list[list[str]]:
+        # As the reference: a time is enough; the route may be unknown or "dontcare" to the user.
         taxi = belief["taxi"]
         semi, book = taxi["semi"], taxi["book"]
-        timed = semi.get("leaveAt", "") not in _EMPTY_VALUES or (
-            semi.get("arriveBy", "") not in _EMPTY_VALUES
-        )
-        routed = book.get("departure", "") not in _EMPTY_VALUES and (
-            book.get("destination", "") not in _EMPTY_VALUES
-        )
-        if not (timed and routed):
+        if semi.get("leaveAt", "") in _EMPTY_VALUES and semi.get("arriveBy", "") in _EMPTY_VALUES:
             return [["none", "none"]]
         # One deterministic taxi per trip: the same request always gets the same car.
-        key = "|".join((book["departure"], book["destination"], semi.get("leaveAt", ""),
-                        semi.get("arriveBy", "")))
+        key = "|".join((book.get("departure", ""), book.get("destination", ""),
+                        semi.get("leaveAt", ""), semi.get("arriveBy", "")))
         rec = self.db.taxi_record(key)
         return [["Car", str(rec["car type"])], ["Phone", str(rec["phone"])]]
 
