@@ -51,5 +51,17 @@ stages:
     metrics:
       - metrics/data.json
 
+  goals:
+    cmd: python -m stages.goals
+    deps:
+      - stages/goals.py
+      - data/raw/multiwoz
+      - dpwa_cli/multiwoz/goals.py
+    params:
+      - data.split_map
+      - data.split_maps
+    outs:
+      - data/goals/goal_model.json
+
 metrics:
   - metrics/data.json

@@ -81,6 +81,118 @@ def _fmt(value) -> str:
     return f"{value:.4f}" if isinstance(value, float) else str(value)
 
 
+DbOpt = typer.Option(Path("data/raw/multiwoz/db"), "--db", help="Directory of <domain>_db.json.")
+VocabOpt = typer.Option(Path("data/vocab/actions.json"), "--vocab", help="Action vocabulary.")
+GoalsOpt = typer.Option(Path("data/goals/goal_model.json"), "--goal-model", help="Goal model.")
+GoalSplitOpt = typer.Option(None, "--goal-split",
+                            help="Play the verbatim goals of this ConvLab split file instead.")
+
+
+def _resources(db: Path, vocab: Path, goal_model: Path, goal_split: Path | None):
+    from dpwa_cli.sim.env import SimResources
+
+    return SimResources.load(db, vocab, goal_model, goal_split)
+
+
+@app.command()
+@one_line_errors
+def simulate(
+    policy: str = typer.Option("rule", help="rule | random"),
+    dialogues: int = typer.Option(1000, min=1),
+    seed: int = typer.Option(0),
+    as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
+    db: Path = DbOpt, vocab: Path = VocabOpt, goal_model: Path = GoalsOpt,
+    goal_split: Path = GoalSplitOpt,
+) -> None:
+    """Simulate dialogues of the rule or random system policy against the agenda user."""
+    import json
+
+    from rich.progress import track
+
+    from dpwa_cli.sim.session import (
+        aggregate,
+        derive_seed,
+        episode_seeds,
+        random_policy,
+        run_episode,
+    )
+    from dpwa_cli.sim.session import rule_policy as make_rule
+
+    if policy not in ("rule", "random"):
+        raise DpwaError(f"--policy: expected 'rule' or 'random', got {policy!r}")
+    res = _resources(db, vocab, goal_model, goal_split)
+    session = res.session()
+    rule = make_rule(res.db) if policy == "rule" else None
+    episodes = []
+    for s in track(episode_seeds(seed, dialogues), description=f"simulate {policy}",
+                   transient=True, disable=as_json, console=err_console):
+        act = rule or random_policy(derive_seed(s, "policy"), len(res.vocab))
+        episodes.append(run_episode(session, s, act))
+    result = {"policy": policy, "dialogues": dialogues, "seed": seed, **aggregate(episodes)}
+    if as_json:
+        print(json.dumps(result, indent=2, sort_keys=True))
+        return
+    table = Table("metric", "value", title=f"{policy} policy, {dialogues} dialogues, seed {seed}")
+    for key, value in result.items():
+        if key not in ("policy", "dialogues", "seed"):
+            table.add_row(key, _fmt(value))
+    console.print(table)
+
+
+@app.command()
+@one_line_errors
+def synth(
+    dialogues: int = typer.Option(100, min=1),
+    seed: int = typer.Option(0),
+    out: Path = typer.Option(Path("data/synth/synth.json.zip"), help="ConvLab split file to write."),
+    policy: str = typer.Option("rule", help="rule | random"),
+    db: Path = DbOpt, vocab: Path = VocabOpt, goal_model: Path = GoalsOpt,
+    goal_split: Path = GoalSplitOpt,
+) -> None:
+    """Write simulated dialogues in the ConvLab format (usable as a split by fetch/preprocess)."""
+    from dpwa_cli.sim import synth as synth_lib
+
+    res = _resources(db, vocab, goal_model, goal_split)
+    result = synth_lib.synthesise(dialogues, seed, res.db, res.vocab, res.goals, policy,
+                                  normalizer=res.normalizer)
+    synth_lib.save(result, out)
+    console.print(f"wrote {len(result)} {policy}-policy dialogues to {out}")
+
+
+@app.command()
+@one_line_errors
+def chat(
+    policy: str = typer.Option("rule", help="rule | random"),
+    seed: int = typer.Option(0),
+    db: Path = DbOpt, vocab: Path = VocabOpt, goal_model: Path = GoalsOpt,
+    goal_split: Path = GoalSplitOpt,
+) -> None:
+    """Show one simulated dialogue act by act, with its goal and final metrics."""
+    import json
+
+    from dpwa_cli.sim.session import (
+        SessionConfig,
+        derive_seed,
+        format_dialogue,
+        random_policy,
+        run_episode,
+    )
+    from dpwa_cli.sim.session import rule_policy as make_rule
+
+    if policy not in ("rule", "random"):
+        raise DpwaError(f"--policy: expected 'rule' or 'random', got {policy!r}")
+    res = _resources(db, vocab, goal_model, goal_split)
+    session = res.session(SessionConfig(record=True))
+    act = make_rule(res.db) if policy == "rule" else random_policy(derive_seed(seed, "policy"),
+                                                                   len(res.vocab))
+    metrics = run_episode(session, seed, act)
+    console.print(f"[bold]goal[/bold] {json.dumps(session.goal.to_json(), sort_keys=True)}",
+                  highlight=False)
+    for line in format_dialogue(session.log):
+        console.print(line, highlight=False)
+    console.print(metrics.as_dict())
+
+
 @inspect_app.command("state")
 @one_line_errors
 def inspect_state(

@@ -73,3 +73,31 @@ def test_fetch_from_a_mirror_directory(workdir: Path, monkeypatch) -> None:
     assert result.exit_code == 1  # the tiny corpus is not the pinned MultiWOZ file
     assert "val.json.zip: sha256 mismatch" in result.output
     assert not (workdir / "out").exists()
+
+
+def test_simulate_chat_synth(workdir: Path) -> None:
+    """The simulation commands on the tiny corpus: JSON metrics, a dialogue, a loadable split."""
+    from dpwa_cli.data.convlab import load_split
+
+    assert runner.invoke(app, ["preprocess"]).exit_code == 0
+    assert runner.invoke(app, ["vocab"]).exit_code == 0
+    goals = ["--goal-split", "data/raw/multiwoz/train.json.zip"]  # the fixture's verbatim goals
+    result = runner.invoke(app, ["simulate", "--policy", "rule", "--dialogues", "20", "--json",
+                                 *goals])
+    assert result.exit_code == 0, result.output
+    metrics = json.loads(result.output)
+    assert metrics["dialogues"] == 20 and 0.0 <= metrics["success"] <= 1.0
+    randomly = runner.invoke(app, ["simulate", "--policy", "random", "--dialogues", "20",
+                                   "--json", *goals])
+    assert metrics["success"] > json.loads(randomly.output)["success"]
+    again = json.loads(runner.invoke(app, ["simulate", "--dialogues", "20", "--json", *goals]).output)
+    assert again == metrics
+    result = runner.invoke(app, ["chat", "--seed", "1", *goals])
+    assert result.exit_code == 0 and " user " in result.output and " system " in result.output
+    result = runner.invoke(app, ["synth", "--dialogues", "4", "--out", "syn.json.zip", *goals])
+    assert result.exit_code == 0, result.output
+    assert len(load_split(workdir / "syn.json.zip")) == 4
+    bad = runner.invoke(app, ["simulate", "--policy", "oracle", *goals])
+    assert bad.exit_code == 1 and "--policy" in bad.output
+    missing = runner.invoke(app, ["simulate"])  # no goal model built in this directory
+    assert missing.exit_code == 1 and "goal_model.json" in missing.output
