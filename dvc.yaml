@@ -63,5 +63,51 @@ stages:
     outs:
       - data/goals/goal_model.json
 
+  autoencoder:
+    foreach: [vae, ae]
+    do:
+      cmd: python -m stages.autoencoder --kind ${item} --no-progress
+      deps:
+        - stages/autoencoder.py
+        - dpwa_cli/reward/autoencoder.py
+        - dpwa_cli/reward/data.py
+        - dpwa_cli/reward/seeding.py
+        - data/processed
+      params:
+        - base.seed
+        - autoencoder
+      outs:
+        - models/autoencoder/${item}.pt
+      metrics:
+        - metrics/autoencoder/${item}.json
+
+  reward:
+    foreach:                # name -> state encoder; nohotel = no Hotel dialogues, factored actions
+      gan-vae-full: {enc: vae}
+      gan-vae-nohotel: {enc: vae}
+      gan-ae-full: {enc: ae}
+      gan-ae-nohotel: {enc: ae}
+    do:
+      cmd: python -m stages.reward --name ${key} --no-progress
+      deps:
+        - stages/reward.py
+        - dpwa_cli/reward
+        - dpwa_cli/multiwoz/actions.py
+        - data/vocab
+        - models/autoencoder/${item.enc}.pt
+      params:
+        - base.seed
+        - reward
+      outs:
+        - models/reward/${key}/model.pt
+        - models/reward/${key}/checkpoint.pt:
+            persist: true
+      metrics:
+        - metrics/reward/${key}.json
+      plots:
+        - plots/reward/${key}.tsv:
+            x: epoch
+            y: auc_val
+
 metrics:
   - metrics/data.json
