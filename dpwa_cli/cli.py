@@ -16,6 +16,8 @@ app = typer.Typer(help="Guided dialogue policy learning without adversarial lear
                   no_args_is_help=True, add_completion=False)
 inspect_app = typer.Typer(help="Look inside pipeline artifacts.", no_args_is_help=True)
 app.add_typer(inspect_app, name="inspect")
+reward_app = typer.Typer(help="Learned reward models.", no_args_is_help=True)
+app.add_typer(reward_app, name="reward")
 console = Console()
 err_console = Console(stderr=True)
 
@@ -191,6 +193,45 @@ def chat(
     for line in format_dialogue(session.log):
         console.print(line, highlight=False)
     console.print(metrics.as_dict())
+
+
+REWARD_NAMES = ("gan-vae-full", "gan-vae-nohotel", "gan-ae-full", "gan-ae-nohotel")
+
+
+def reward_model_path(reward: str, models_dir: Path = Path("models/reward")) -> Path:
+    """``gan-vae`` (short for gan-vae-full) or a full reward name -> its model file."""
+    name = reward if reward.count("-") == 2 else f"{reward}-full"
+    if name not in REWARD_NAMES:
+        raise DpwaError(f"--reward {reward!r}: expected one of gan-vae, gan-ae, "
+                        f"{', '.join(REWARD_NAMES)}")
+    path = models_dir / name / "model.pt"
+    if not path.exists():
+        raise DpwaError(f"{path}: reward model not built (run `dvc repro reward@{name}`)")
+    return path
+
+
+@reward_app.command("score")
+@one_line_errors
+def reward_score(
+    reward: str = typer.Option("gan-vae", help="gan-vae | gan-ae | gan-{vae,ae}-{full,nohotel}"),
+    split: str = typer.Option("val", help="train | val | test"),
+    seed: int = typer.Option(0),
+    tables_dir: Path = typer.Option(Path("data/vocab"), "--tables"),
+) -> None:
+    """Mean D(s,a) on human pairs, on action-swapped pairs and on generator samples of a split."""
+    from dpwa_cli.reward.data import load_pairs
+    from dpwa_cli.reward.model import RewardModel, score_split
+
+    if split not in ("train", "val", "test"):
+        raise DpwaError(f"--split: expected train, val or test, got {split!r}")
+    model = RewardModel.load(reward_model_path(reward))
+    states, actions, _ = load_pairs(tables_dir / f"{split}.parquet")
+    result = score_split(model, states, actions, seed)
+    table = Table("pairs", "value", title=f"{reward} on {split} ({result['n']} human pairs)")
+    for key in ("mean_d_human", "mean_log_d_human", "mean_d_swapped", "mean_d_generated",
+                "auc_human_vs_swapped"):
+        table.add_row(key, f"{result[key]:.4f}")
+    console.print(table)
 
 
 @inspect_app.command("state")
