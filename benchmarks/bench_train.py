@@ -1,0 +1,110 @@
+"""Learner throughput of the RL agents on one core: DQN at the reference cadence, and PPO.
+
+The env is a near-free fake with the real spaces (MultiBinary(392) uint8 observations with ~20
+active bits, Discrete(300), 5-20 system turns, r_Human-style rewards), so the numbers are the
+agents' own cost: acting, replay, training, evaluation and checkpoints. Add the real env's cost
+(``benchmarks/bench_env.py``-style turns/s) to get a full run's time. Target (DESIGN §5): a
+500k-frame DQN run in <= 10 minutes of one core, env included.
+Usage: ``PYTHONPATH=. python benchmarks/bench_train.py [--frames N] [--ppo-frames N]``.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one core: numpy's BLAS too (before import)
+
+import argparse  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+from gymnasium import spaces  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from dpwa_cli.agents import dqn, ppo  # noqa: E402
+from dpwa_cli.agents.evaluation import EpisodeStream  # noqa: E402
+
+FULL_RUN = 500_000
+
+
+class FakeDialogue(gym.Env):
+    """Observations from a fixed pool; ends after 5-20 steps, succeeding half the time."""
+
+    def __init__(self, pool_size: int = 1024):
+        self.observation_space = spaces.MultiBinary(392)
+        self.action_space = spaces.Discrete(300)
+        pool_rng = np.random.default_rng(0)
+        self.pool = (pool_rng.random((pool_size, 392)) < 20 / 392).astype(np.uint8)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t, self.length = 0, int(self.np_random.integers(5, 21))
+        return self.pool[self.np_random.integers(len(self.pool))], {}
+
+    def step(self, action):
+        self.t += 1
+        obs = self.pool[(self.t * 31 + int(action)) % len(self.pool)]
+        if self.t < self.length:
+            return obs, -1.0, False, False, {}
+        success = bool(self.np_random.random() < 0.5)
+        info = {"success": success, "complete": success, "turns": 2 * self.t}
+        return obs, 80.0 if success else -40.0, True, False, info
+
+
+def env_only(frames: int) -> float:
+    """Seconds for ``frames`` random-action steps of the fake env through the episode stream."""
+    stream, rng = EpisodeStream(FakeDialogue(), 0), np.random.default_rng(0)
+    stream.reset()
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        if stream.step(int(rng.integers(300)))[2]:
+            stream.reset()
+    return time.perf_counter() - t0
+
+
+def timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=20_000, help="DQN frames (100 rounds per 20k)")
+    ap.add_argument("--ppo-frames", type=int, default=20_000)
+    args = ap.parse_args()
+    def env_fn(seed: int) -> FakeDialogue:
+        return FakeDialogue()
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        # evaluation: 10 dialogues at the start and the end only, so training dominates
+        cfg = dqn.DQNConfig(max_frames=args.frames, eval_every=args.frames, eval_episodes=10)
+        rows.append(("DQN, reference cadence (500 x 16 every 200 frames)", args.frames,
+                     timed(lambda: dqn.train(env_fn, cfg, 0, Path(tmp) / "dqn"))))
+        cfg = ppo.PPOConfig(max_frames=args.ppo_frames, eval_every=args.ppo_frames,
+                            eval_episodes=10, critic_warmup_episodes=0)
+        rows.append(("PPO, minibatch 64 (default)", args.ppo_frames,
+                     timed(lambda: ppo.train(env_fn, cfg, 0, Path(tmp) / "ppo"))))
+        small = max(2_000, args.ppo_frames // 10)
+        cfg = ppo.PPOConfig(max_frames=small, eval_every=small, eval_episodes=10,
+                            critic_warmup_episodes=0, minibatch_size=4)
+        rows.append(("PPO, minibatch 4 (reference)", small,
+                     timed(lambda: ppo.train(env_fn, cfg, 0, Path(tmp) / "ppo4"))))
+    rows.append(("fake env alone (random actions)", args.frames, env_only(args.frames)))
+
+    table = Table(title="RL learner throughput, one core, fake env with the real spaces")
+    for col in ("run", "frames", "seconds", "frames/s", "500k frames (min)"):
+        table.add_column(col, justify="left" if col == "run" else "right")
+    for name, frames, secs in rows:
+        table.add_row(name, f"{frames:,}", f"{secs:.1f}", f"{frames / secs:,.0f}",
+                      f"{FULL_RUN / (frames / secs) / 60:.1f}")
+    Console().print(table)
+
+
+if __name__ == "__main__":
+    main()

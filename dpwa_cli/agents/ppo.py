@@ -1,0 +1,355 @@
+"""PPO and the agents that plug into it: PPO(Human), PPO(GAN-VAE), GAIL, AIRL and `supervised`
+(Li et al. §4.4, §5.2; ConvLab ``rule_ppo``, REFERENCE §6.4).
+
+Actor 392 -> 100 -> 300 (RMSprop), separate critic 392 -> 100 -> 1 (Adam), clipped surrogate with
+an entropy bonus, GAE(λ) advantages (standardised) on on-policy batches of ``batch_frames`` env
+frames, the actor frozen for the first ``critic_warmup_episodes`` episodes. The actor usually
+starts from the supervised policy (``init_policy``, see supervised.py). Rewards, by ``reward``:
+
+* ``"env"``: r_Human;
+* ``"learned"``: r_Human + ``reward_fn(s, a)`` (log D), minus a running baseline when
+  ``learned_baseline`` (the mean of the last ``baseline_window`` batch means of log D, including
+  the current batch, once more than 3 are stored; the reference's OFFGAN scheme);
+* ``"gail"`` / ``"airl"``: the adversary's reward (adversarial.py), + r_Human if
+  ``add_env_reward``; the discriminator is updated ``disc_updates`` times every ``disc_every``
+  batches, against human transitions, before the batch's rewards are computed.
+
+Teacher forcing: every ``teacher_forcing_every`` batches, ``teacher_forcing_steps`` supervised
+cross-entropy steps on human (s, a) batches with the actor's optimiser. ``rl_updates=False``
+(the `supervised` agent) skips the PPO step, so only teacher forcing trains the policy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from dpwa_cli.agents.adversarial import Adversary, Transitions, human_batch, sample_actions
+from dpwa_cli.agents.buffers import HumanData
+from dpwa_cli.agents.checkpoint import (
+    RESUME_FORMAT,
+    RunFiles,
+    better,
+    load_resume,
+    save_checkpoint,
+    save_policy,
+    write_curve,
+)
+from dpwa_cli.agents.evaluation import (
+    EnvFn,
+    EpisodeStream,
+    RewardFn,
+    RunningMeans,
+    eval_goal_seeds,
+    run_episodes,
+    space_dims,
+)
+from dpwa_cli.agents.networks import (
+    configure_torch,
+    mlp,
+    numpy_forward,
+    numpy_weights,
+    policy_net,
+)
+from dpwa_cli.errors import DpwaError
+
+REWARDS = ("env", "learned", "gail", "airl")
+
+
+@dataclass
+class PPOConfig:
+    """The ``ppo`` params group. Defaults: ConvLab ``rule_ppo`` unless a comment says otherwise."""
+
+    hidden: int = 100  # actor 392 -> hidden -> 300, critic 392 -> hidden -> 1
+    actor_lr: float = 1e-4  # RMSprop
+    critic_lr: float = 1e-3  # Adam
+    lr_decay_step: int = 2000  # StepLR on both, stepped per frame
+    lr_decay: float = 0.999
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    batch_frames: int = 500  # on-policy batch
+    epochs: int = 4
+    minibatch_size: int = 64  # ours: the reference's default 4 means 125 tiny steps an epoch
+    clip: float = 0.2
+    entropy_coef: float = 0.001
+    max_grad_norm: float = 10.0
+    critic_warmup_episodes: int = 200  # only the critic trains during the first episodes
+    max_frames: int = 500_000
+    eval_every: int = 5_000  # ours (reference: 1000 dialogues every 500 frames)
+    eval_episodes: int = 100
+    reward: str = "env"  # "env", "learned", "gail", "airl" (see the module docstring)
+    learned_baseline: bool = True
+    baseline_window: int = 10
+    add_env_reward: bool = False  # gail/airl: also add r_Human
+    rl_updates: bool = True  # False: no PPO step (the `supervised` agent)
+    teacher_forcing_every: int = 0  # batches between teacher-forcing rounds; 0 = off
+    teacher_forcing_steps: int = 1
+    teacher_forcing_batch: int = 64
+    gail_reward: str = "log_d"  # "log_d" or "d" (the reference's)
+    disc_hidden: int = 100  # GAIL discriminator hidden units
+    airl_hidden: int = 64  # AIRL g and h hidden units
+    disc_lr: float = 5e-4  # Adam, β (0.5, 0.999)
+    disc_batch: int = 64
+    disc_updates: int = 10  # discriminator steps ...
+    disc_every: int = 4  # ... every this many batches
+    disc_grad_clip: float = 3.0
+    disc_pretrain_steps: int = 1000  # adversarial.pretrain_discriminator
+    threads: int = 1  # torch intra-op threads
+
+    def validate(self) -> None:
+        checks = {
+            "reward": self.reward in REWARDS,
+            "gail_reward": self.gail_reward in ("log_d", "d"),
+            "clip": 0.0 < self.clip < 1.0,
+            "teacher_forcing_every": self.teacher_forcing_every >= 0,
+            "critic_warmup_episodes": self.critic_warmup_episodes >= 0,
+        }
+        for name in ("hidden", "batch_frames", "epochs", "minibatch_size", "max_frames",
+                     "eval_every", "eval_episodes", "lr_decay_step", "baseline_window",
+                     "teacher_forcing_steps", "teacher_forcing_batch", "disc_batch",
+                     "disc_every", "disc_updates", "threads"):
+            checks[name] = getattr(self, name) > 0
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise DpwaError(f"ppo config: invalid {', '.join(bad)} ({asdict(self)})")
+
+
+def gae(rewards: np.ndarray, values: np.ndarray, next_values: np.ndarray, dones: np.ndarray,
+        gamma: float, lam: float) -> np.ndarray:
+    """Generalised advantage estimates; a batch may end mid-episode (bootstrapped with V(s'))."""
+    not_done = 1.0 - dones
+    deltas = (rewards + gamma * not_done * next_values - values).tolist()
+    decay = (gamma * lam * not_done).tolist()
+    adv, running = [0.0] * len(deltas), 0.0
+    for t in range(len(deltas) - 1, -1, -1):
+        running = deltas[t] + decay[t] * running
+        adv[t] = running
+    return np.asarray(adv, dtype=np.float32)
+
+
+def _set_lr(opt: torch.optim.Optimizer, base: float, frame: int, c: PPOConfig) -> None:
+    for group in opt.param_groups:
+        group["lr"] = base * c.lr_decay ** (frame // c.lr_decay_step)
+
+
+def _step(opt: torch.optim.Optimizer, net: nn.Module, loss: torch.Tensor, max_norm: float) -> None:
+    opt.zero_grad()
+    loss.backward()
+    nn.utils.clip_grad_norm_(net.parameters(), max_norm)
+    opt.step()
+
+
+def train(env_fn: EnvFn, config: PPOConfig, seed: int, out_dir: Path, *,
+          reward_fn: RewardFn | None = None, human: HumanData | None = None,
+          init_policy: Mapping[str, torch.Tensor] | None = None,
+          discriminator_init: Mapping[str, torch.Tensor] | None = None,
+          resume: bool = False) -> dict:
+    """Train one PPO-family run; writes curve.tsv, best.pt, last.pt, resume.pt under ``out_dir``.
+
+    ``reward_fn`` is required for (and only used by) ``reward="learned"``; ``human`` for
+    gail/airl and teacher forcing; ``init_policy`` is the warm-start actor (a supervised
+    state_dict); ``discriminator_init`` a pre-trained GAIL/AIRL discriminator.
+    """
+    c = config
+    c.validate()
+    adversarial = c.reward in ("gail", "airl")
+    if (c.reward == "learned") != (reward_fn is not None):
+        raise DpwaError(f"ppo reward={c.reward!r}: a reward_fn is needed exactly for 'learned'")
+    if (adversarial or c.teacher_forcing_every) and human is None:
+        raise DpwaError(f"ppo reward={c.reward!r}, teacher_forcing_every="
+                        f"{c.teacher_forcing_every}: needs human transitions")
+    if discriminator_init is not None and not adversarial:
+        raise DpwaError(f"ppo reward={c.reward!r}: discriminator_init is only for gail/airl")
+    configure_torch(c.threads)
+    files = RunFiles(out_dir)
+    stream = EpisodeStream(env_fn(seed), seed)
+    eval_env, eval_seeds = env_fn(0), eval_goal_seeds(c.eval_episodes)
+    state_dim, n_actions = dims = space_dims(stream.env)
+    if human is not None:
+        human.check_dims(state_dim, n_actions)
+    identity = {"seed": seed, "human": human.fingerprint() if human is not None else None,
+                "init_policy": init_policy is not None,
+                "discriminator_init": discriminator_init is not None}
+
+    # --- seeding: torch draws only the initial weights; all later randomness is `rng` -------
+    generator = torch.Generator().manual_seed(seed)
+    actor = mlp([state_dim, c.hidden, n_actions], generator)
+    critic = mlp([state_dim, c.hidden, 1], generator)
+    if init_policy is not None:
+        actor = policy_net(init_policy, "init_policy", dims)
+    actor_opt = torch.optim.RMSprop(actor.parameters(), lr=c.actor_lr)
+    critic_opt = torch.optim.Adam(critic.parameters(), lr=c.critic_lr)
+    adversary = Adversary(c.reward, c, dims, generator) if adversarial else None
+    if adversary is not None and discriminator_init is not None:
+        adversary.load_net(discriminator_init, "discriminator_init")
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x70706F,)))
+    actor_np = numpy_weights(actor.state_dict())  # views: follow the in-place optimiser updates
+    stats = RunningMeans(["train_return", "train_success", "train_bonus", "actor_loss",
+                          "critic_loss", "entropy", "tf_loss", "d_human", "d_policy"])
+    frame, batches, episodes, ep_return = 0, 0, 0, 0.0
+    baseline_history: list[float] = []
+    curve, best, last = [], None, None
+
+    def greedy(obs: np.ndarray) -> int:
+        return int(numpy_forward(actor_np, obs).argmax())
+
+    def evaluate_and_save(finished: bool) -> None:
+        nonlocal best, last
+        last = {"frames": frame, **run_episodes(greedy, eval_env, eval_seeds)}
+        curve.append({"frames": frame, "episodes": episodes,
+                      **{k: v for k, v in last.items() if k not in ("frames", "episodes")},
+                      **stats.means()})
+        stats.reset()
+        if better(last, best):
+            best = last
+            save_policy(files.best, actor.state_dict(), "ppo", frame, best)
+        write_curve(files.curve, curve)
+        summary = {"seed": seed, "frames": frame, "best": best, "last": last}
+        if finished:
+            save_policy(files.last, actor.state_dict(), "ppo", frame, last)
+        save_checkpoint(files.resume, {
+            "format": RESUME_FORMAT, "config": asdict(c), **identity, "finished": finished,
+            "summary": summary, "frame": frame, "batches": batches, "episodes": episodes,
+            "ep_return": ep_return, "baseline_history": baseline_history, "curve": curve,
+            "best": best, "rng": rng.bit_generator.state, "stream": stream.state_dict(),
+            "actor": actor.state_dict(), "critic": critic.state_dict(),
+            "actor_opt": actor_opt.state_dict(), "critic_opt": critic_opt.state_dict(),
+            "adversary": adversary.state_dict() if adversary is not None else None})
+
+    saved = load_resume(files, c, identity) if resume else None
+    if saved is not None and saved["finished"]:
+        return saved["summary"]
+    if saved is not None:
+        rng.bit_generator.state = saved["rng"]
+        actor.load_state_dict(saved["actor"])
+        critic.load_state_dict(saved["critic"])
+        actor_opt.load_state_dict(saved["actor_opt"])
+        critic_opt.load_state_dict(saved["critic_opt"])
+        if adversary is not None:
+            adversary.load_state_dict(saved["adversary"])
+        stream.load_state_dict(saved["stream"])
+        frame, batches, episodes = saved["frame"], saved["batches"], saved["episodes"]
+        ep_return, baseline_history = saved["ep_return"], list(saved["baseline_history"])
+        curve, best = saved["curve"], saved["best"]
+    else:
+        stream.reset()
+        evaluate_and_save(finished=False)  # the warm-start policy: the curve's first row
+
+    obs = np.zeros((c.batch_frames, state_dim), np.uint8)
+    next_obs = np.zeros_like(obs)
+    actions = np.zeros(c.batch_frames, np.int64)
+    env_rewards = np.zeros(c.batch_frames, np.float32)
+    dones = np.zeros(c.batch_frames, np.float32)
+
+    def collect(n: int) -> None:
+        """n env frames with actions sampled from the current actor."""
+        nonlocal frame, episodes, ep_return
+        for t in range(n):
+            logits = numpy_forward(actor_np, stream.obs)
+            probs = np.exp(logits - logits.max())
+            obs[t] = stream.obs
+            actions[t] = sample_actions((probs / probs.sum())[None], rng)[0]
+            next_obs[t], env_rewards[t], done, info = stream.step(int(actions[t]))
+            dones[t] = done
+            frame += 1
+            ep_return += float(env_rewards[t])
+            if done:
+                episodes += 1
+                stats.add("train_return", ep_return)
+                if info.get("success") is not None:
+                    stats.add("train_success", float(info["success"]))
+                ep_return = 0.0
+                stream.reset()
+
+    def rewards_for(batch: Transitions, n: int) -> torch.Tensor:
+        r_env = torch.from_numpy(env_rewards[:n].copy())
+        if c.reward == "learned":
+            bonus = np.asarray(reward_fn(obs[:n], actions[:n]), np.float32)
+            stats.add("train_bonus", bonus.sum(), n)
+            baseline_history.append(float(bonus.mean()))
+            del baseline_history[:-c.baseline_window]
+            if c.learned_baseline and len(baseline_history) > 3:
+                bonus = bonus - np.float32(np.mean(baseline_history))
+            return r_env + torch.from_numpy(bonus)
+        if adversary is not None:
+            adv_r = torch.from_numpy(adversary.reward(batch))
+            stats.add("train_bonus", float(adv_r.sum()), n)
+            return adv_r + r_env if c.add_env_reward else adv_r
+        return r_env
+
+    def update_adversary(batch: Transitions, n: int) -> None:
+        for _ in range(c.disc_updates):
+            fake_idx = rng.integers(0, n, c.disc_batch)
+            fake = Transitions(*(t[fake_idx] for t in batch))
+            real = human_batch(human, rng.integers(0, len(human), c.disc_batch), actor)
+            adversary.update(real, fake)
+        stats.add("d_human", adversary.d(real))
+        stats.add("d_policy", adversary.d(fake))
+
+    def ppo_update(batch: Transitions, rewards: torch.Tensor, n: int) -> None:
+        with torch.no_grad():
+            values = critic(batch.states).squeeze(1)
+            next_values = critic(batch.next_states).squeeze(1)
+        advantages = torch.from_numpy(gae(rewards.numpy(), values.numpy(), next_values.numpy(),
+                                          batch.dones.numpy(), c.gamma, c.gae_lambda))
+        returns = advantages + values
+        if n > 1:
+            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        train_actor = episodes >= c.critic_warmup_episodes
+        for _ in range(c.epochs):
+            order = rng.permutation(n)
+            for start in range(0, n, c.minibatch_size):
+                idx = torch.from_numpy(order[start:start + c.minibatch_size])
+                if train_actor:
+                    logp_all = torch.log_softmax(actor(batch.states[idx]), dim=1)
+                    logp = logp_all.gather(1, batch.actions[idx, None]).squeeze(1)
+                    ratio = torch.exp(logp - batch.logp[idx])
+                    adv = advantages[idx]
+                    surrogate = torch.min(ratio * adv, ratio.clamp(1 - c.clip, 1 + c.clip) * adv)
+                    entropy = -(logp_all.exp() * logp_all).sum(dim=1).mean()
+                    actor_loss = -surrogate.mean() - c.entropy_coef * entropy
+                    _step(actor_opt, actor, actor_loss, c.max_grad_norm)
+                    stats.add("actor_loss", float(actor_loss.detach()))
+                    stats.add("entropy", float(entropy.detach()))
+                critic_loss = F.mse_loss(critic(batch.states[idx]).squeeze(1), returns[idx])
+                _step(critic_opt, critic, critic_loss, c.max_grad_norm)
+                stats.add("critic_loss", float(critic_loss.detach()))
+
+    def teacher_forcing() -> None:
+        for _ in range(c.teacher_forcing_steps):
+            idx = rng.integers(0, len(human), c.teacher_forcing_batch)
+            s = torch.from_numpy(human.states[idx]).float()
+            loss = F.cross_entropy(actor(s), torch.from_numpy(human.actions[idx]))
+            _step(actor_opt, actor, loss, c.max_grad_norm)
+            stats.add("tf_loss", float(loss.detach()))
+
+    next_eval = (frame // c.eval_every + 1) * c.eval_every
+    while frame < c.max_frames:
+        n = min(c.batch_frames, c.max_frames - frame)
+        collect(n)
+        batches += 1
+        states = torch.from_numpy(obs[:n]).float()
+        a = torch.from_numpy(actions[:n].copy())
+        with torch.no_grad():
+            logp = torch.log_softmax(actor(states), dim=1).gather(1, a[:, None]).squeeze(1)
+        batch = Transitions(states, a, torch.from_numpy(next_obs[:n]).float(),
+                            torch.from_numpy(dones[:n].copy()), logp)
+        _set_lr(actor_opt, c.actor_lr, frame, c)
+        _set_lr(critic_opt, c.critic_lr, frame, c)
+        if adversary is not None and batches % c.disc_every == 0:
+            update_adversary(batch, n)
+        rewards = rewards_for(batch, n)
+        if c.rl_updates:
+            ppo_update(batch, rewards, n)
+        if c.teacher_forcing_every and batches % c.teacher_forcing_every == 0:
+            teacher_forcing()
+        if frame >= next_eval or frame == c.max_frames:
+            evaluate_and_save(finished=frame == c.max_frames)
+            next_eval = (frame // c.eval_every + 1) * c.eval_every
+    return {"seed": seed, "frames": frame, "best": best, "last": last}
