@@ -1,4 +1,20 @@
 # The dpwa pipeline. Each stage: one thin script in stages/, the params keys it reads, its outputs.
+vars:
+  - pairs:             # agent-reward -> params groups and the artifacts it needs
+      dqn-human: {group: dqn, variant: dqn, needs: data/vocab, needs2: data/vocab}
+      dqn-gan-ae: {group: dqn, variant: dqn, needs: models/reward/gan-ae-full/model.pt, needs2: data/vocab}
+      dqn-gan-vae: {group: dqn, variant: dqn, needs: models/reward/gan-vae-full/model.pt, needs2: data/vocab}
+      wdqn-human: {group: dqn, variant: dqn, needs: data/vocab, needs2: data/vocab}
+      wdqn-gan-ae: {group: dqn, variant: dqn, needs: models/reward/gan-ae-full/model.pt, needs2: data/vocab}
+      wdqn-gan-vae: {group: dqn, variant: dqn, needs: models/reward/gan-vae-full/model.pt, needs2: data/vocab}
+      wdqn-keep-human: {group: dqn, variant: dqn, needs: data/vocab, needs2: data/vocab}
+      wdqn-keep-gan-ae: {group: dqn, variant: dqn, needs: models/reward/gan-ae-full/model.pt, needs2: data/vocab}
+      ppo-human: {group: ppo, variant: ppo, needs: models/pretrain, needs2: data/vocab}
+      ppo-gan-vae: {group: ppo, variant: ppo, needs: models/pretrain, needs2: models/reward/gan-vae-full/model.pt}
+      gail-adv: {group: ppo, variant: gail, needs: models/pretrain, needs2: data/vocab}
+      airl-adv: {group: ppo, variant: airl, needs: models/pretrain, needs2: data/vocab}
+      supervised-tf: {group: ppo, variant: supervised, needs: models/pretrain, needs2: data/vocab}
+
 stages:
   fetch:
     cmd: python -m stages.fetch
@@ -108,6 +124,86 @@ stages:
         - plots/reward/${key}.tsv:
             x: epoch
             y: auc_val
+
+  pretrain:
+    cmd: python -m stages.pretrain
+    deps:
+      - stages/pretrain.py
+      - dpwa_cli/agents
+      - data/vocab
+      - data/goals/goal_model.json
+      - data/raw/multiwoz
+    params:
+      - base.seed
+      - pretrain
+      - ppo
+      - gail
+      - airl
+    outs:
+      - models/pretrain
+    metrics:
+      - metrics/pretrain.json
+
+  train:
+    foreach: ${pairs}
+    do:
+      cmd: python -m stages.train --pair ${key}
+      deps:
+        - stages/train.py
+        - dpwa_cli/agents
+        - dpwa_cli/sim
+        - dpwa_cli/multiwoz
+        - data/vocab
+        - data/goals/goal_model.json
+        - data/raw/multiwoz
+        - models/reward/gan-vae-full/model.pt
+        - ${item.needs}
+        - ${item.needs2}
+      params:
+        - base.seed
+        - train
+        - ${item.group}
+        - ${item.variant}
+      outs:
+        - models/policy/${key}:
+            persist: true
+      metrics:
+        - metrics/train/${key}.json
+
+  evaluate:
+    foreach: ${pairs}
+    do:
+      cmd: python -m stages.evaluate --pair ${key}
+      deps:
+        - stages/evaluate.py
+        - dpwa_cli/agents/runs.py
+        - models/policy/${key}
+      params:
+        - base.profile
+        - data.split_map
+        - train.seeds
+        - train.frames
+        - evaluate
+      metrics:
+        - metrics/eval/${key}.json
+
+  baseline:
+    foreach: [rule, random, supervised-warmup]
+    do:
+      cmd: python -m stages.evaluate --baseline ${item}
+      deps:
+        - stages/evaluate.py
+        - dpwa_cli/sim
+        - dpwa_cli/multiwoz
+        - data/vocab
+        - data/goals/goal_model.json
+        - models/pretrain
+      params:
+        - base.profile
+        - data.split_map
+        - evaluate
+      metrics:
+        - metrics/eval/${item}.json
 
 metrics:
   - metrics/data.json

@@ -1,6 +1,7 @@
 # dpwa pipeline parameters. Every stage lists in dvc.yaml only the keys it reads.
 base:
   seed: 0
+  profile: paper            # a label recorded in results (paper | quick | ...); budgets are below
 
 data:
   source: mirror            # mirror (copy from mirror_dir) | url (download, pinned commits)
@@ -47,3 +48,67 @@ reward:                     # GAN reward pre-training with the auxiliary generat
   wgan_clip: 0.03
   n_eval_generated: 5000
   report_domains: [hotel]
+
+pretrain:                   # supervised warm start (PPO family) + GAIL/AIRL discriminators
+  policy:
+    hidden: 100
+    lr: 1.0e-3
+    batch_size: 64
+    epochs: 30
+    patience: 10
+    max_grad_norm: 5.0
+  eval_dialogues: 100
+
+train:                      # budget and fan-out shared by every agent x reward pair
+  seeds: 8                  # a count (seeds 0..n-1) or a list
+  frames: 500000            # environment frames (system turns) per seed
+  eval_every: 5000          # frames between learning-curve evaluations (best checkpoint kept)
+  eval_episodes: 100        # dialogues per learning-curve evaluation (fixed goals)
+  workers: 2                # local processes (executor: local)
+  executor: local           # local | submitit (SLURM job arrays)
+  success_criterion: success   # r_Human pays +2T on: success (strict) | complete (user satisfied)
+  monitor_reward: gan-vae-full # reward model whose mean D is logged on evaluation dialogues (Fig. 2)
+
+evaluate:
+  dialogues: 1000           # fresh simulated dialogues per seed (goals unseen in training)
+
+dqn:                        # DQN / WDQN / WDQN-keep (ConvLab rule_dqn settings)
+  hidden: 100
+  lr: 1.0e-3
+  lr_decay_step: 1000
+  lr_decay: 0.999
+  gamma: 0.9
+  batch_size: 16
+  replay_size: 50000
+  epsilon_start: 0.1
+  epsilon_end: 0.01
+  train_every: 200
+  train_start: 32
+  train_iterations: 500
+  target_update_every: 300
+  loss: mse
+  expert_share: 0.5         # WDQN: share of each batch from human transitions at the start ...
+  expert_decay_frames: 50000  # ... decaying to 0 by this frame (WDQN-keep keeps the share)
+  human_turn_reward: -1.0
+  human_final_reward: 80.0
+
+ppo:                        # PPO (ConvLab rule_ppo settings); gail/airl/supervised override below
+  hidden: 100
+  actor_lr: 1.0e-4
+  critic_lr: 1.0e-3
+  gamma: 0.99
+  gae_lambda: 0.95
+  batch_frames: 500
+  epochs: 4
+  minibatch_size: 64
+  clip: 0.2
+  entropy_coef: 0.001
+  max_grad_norm: 10.0
+  critic_warmup_episodes: 200
+  teacher_forcing_every: 0
+gail:
+  teacher_forcing_every: 4  # a supervised step on human pairs every 4 PPO batches
+airl:
+  teacher_forcing_every: 4
+supervised:
+  teacher_forcing_every: 4

@@ -234,6 +234,69 @@ def reward_score(
     console.print(table)
 
 
+def _pair(agent: str, reward: str) -> str:
+    from dpwa_cli.agents.registry import validate_pair
+
+    return validate_pair(agent, reward).name
+
+
+@app.command()
+@one_line_errors
+def train(
+    agent: str = typer.Option(..., help="dqn | wdqn | wdqn-keep | ppo | gail | airl | supervised"),
+    reward: str = typer.Option(..., help="human | gan-ae | gan-vae | ... (see the error for pairs)"),
+    seeds: str = typer.Option(None, help="Comma-separated seeds (default: train.seeds)."),
+    frames: int = typer.Option(None, help="Frames per seed (default: train.frames)."),
+    workers: int = typer.Option(None, help="Parallel seeds (default: train.workers)."),
+    params: Path = ParamsOpt,
+) -> None:
+    """Train every seed of one agent × reward pair (resumes interrupted seeds)."""
+    from stages import train as stage
+
+    pair = _pair(agent, reward)
+    p = params_io.load(params)
+    if frames is not None:
+        params_io.set_dotted(p, "train.frames", frames)
+    summary = stage.run(p, pair, stage.seeds_from(p, seeds) if seeds else None, workers)
+    table = Table("seed", "best success", "at frames", "last success", title=f"trained {pair}")
+    for seed, result in summary.items():
+        best, last = result.get("best") or {}, result.get("last") or {}
+        table.add_row(seed, _fmt(best.get("success")), str(best.get("frames")),
+                      _fmt(last.get("success")))
+    console.print(table)
+
+
+@app.command()
+@one_line_errors
+def evaluate(
+    agent: str = typer.Option(..., help="dqn | wdqn | wdqn-keep | ppo | gail | airl | supervised"),
+    reward: str = typer.Option(..., help="human | gan-ae | gan-vae | ..."),
+    seeds: str = typer.Option(None, help="Comma-separated seeds (default: train.seeds)."),
+    params: Path = ParamsOpt,
+) -> None:
+    """Evaluate each seed's best policy on fresh dialogues; print the seeds and mean ± std."""
+    from dpwa_cli import metrics as metrics_io
+    from stages import evaluate as stage
+    from stages.train import seeds_from
+
+    pair = _pair(agent, reward)
+    p = params_io.load(params)
+    result = stage.evaluate_pair(p, pair, seeds_from(p, seeds) if seeds else None)
+    metrics_io.write(Path("metrics/eval") / f"{pair}.json", result)
+    keys = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions")
+    table = Table("seed", *keys, title=f"{pair}: best checkpoints on {result['dialogues']} "
+                  "fresh dialogues (turns = user + system)")
+    for seed, values in result["per_seed"].items():
+        table.add_row(seed, *[_fmt(values.get(k)) for k in keys])
+    table.add_row("mean ± std", *[_pm(result["mean"].get(k), result["std"].get(k)) for k in keys],
+                  style="bold")
+    console.print(table)
+
+
+def _pm(mean, std) -> str:
+    return "—" if mean is None else f"{mean:.3f} ± {std:.3f}"
+
+
 @inspect_app.command("state")
 @one_line_errors
 def inspect_state(

@@ -1,0 +1,156 @@
+"""One seed of one agent × reward pair, as a picklable job: build the env, reward and human data
+from the pipeline's artifacts, train (resumably), and evaluate the best checkpoint.
+
+The train and evaluate stages fan these jobs out over seeds with :mod:`dpwa_cli.agents.executor`.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dpwa_cli.agents import registry
+from dpwa_cli.agents.buffers import HumanData
+from dpwa_cli.agents.checkpoint import RunFiles, load_discriminator, load_policy
+from dpwa_cli.agents.dqn import DQNConfig
+from dpwa_cli.agents.evaluation import EnvFn, run_episodes
+from dpwa_cli.agents.ppo import PPOConfig
+from dpwa_cli.errors import DpwaError
+
+#: goal seeds of the final evaluation: outside the training and during-training ranges
+FINAL_EVAL_SEED_BASE = 2_000_000
+#: the summary keys of one evaluation that the eval metrics keep
+EVAL_KEYS = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions",
+             "return", "reward_monitor")
+
+
+@dataclass(frozen=True)
+class RunInputs:
+    """The artifacts a run reads (paths, so a job pickles small and loads in its own process)."""
+
+    db_dir: Path
+    vocab: Path
+    goal_model: Path
+    train_table: Path
+    reward_model: Path | None = None  # learned reward: r = r_Human + log D(s, a)
+    monitor_model: Path | None = None  # reward model measured (not used) on evaluation dialogues
+    init_policy: Path | None = None  # PPO family: the supervised warm start
+    discriminator: Path | None = None  # GAIL/AIRL: the pre-trained discriminator
+    success_criterion: str = "success"
+
+
+@dataclass(frozen=True)
+class SeedJob:
+    """Train (or evaluate) seed ``seed`` of ``pair`` into ``out_dir``."""
+
+    pair: str
+    seed: int
+    config: DQNConfig | PPOConfig
+    out_dir: Path
+    inputs: RunInputs
+    resume: bool = True
+    eval_seeds: tuple[int, ...] = field(default=())
+
+
+def human_data(table_path: Path) -> HumanData:
+    """Human transitions (s, a, s', done) from an action-labelled table."""
+    from dpwa_cli.data import tables
+
+    table = tables.read(table_path, with_action=True)
+    return HumanData.from_arrays(
+        np.array(tables.states(table)), np.array(table.column("action").to_numpy(), np.int64),
+        np.array(tables.states(table, "next_state")),
+        np.array(table.column("done").to_numpy(zero_copy_only=False)),
+        source=str(table_path))
+
+
+def make_env_fn(inputs: RunInputs) -> EnvFn:
+    """A factory of fresh envs over resources loaded once (optionally with the reward monitor)."""
+    from dpwa_cli.sim.env import MultiWozEnv, SimResources
+
+    resources = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model)
+    monitor = _reward_model(inputs.monitor_model) if inputs.monitor_model else None
+
+    def env_fn(_seed: int):
+        env = MultiWozEnv(resources=resources, success_criterion=inputs.success_criterion)
+        if monitor is not None:
+            from dpwa_cli.reward.wrappers import RewardMonitor
+
+            return RewardMonitor(env, monitor)
+        return env
+
+    return env_fn
+
+
+def _reward_model(path: Path):
+    from dpwa_cli.reward.model import RewardModel
+
+    return RewardModel.load(path)
+
+
+def train_seed(job: SeedJob) -> dict:
+    """Train one seed; resumes from ``out_dir``/resume.pt unless it was saved with other settings
+    (then the stale run is discarded and training starts afresh)."""
+    spec = registry.pair_from_name(job.pair)
+    inp = job.inputs
+    env_fn = make_env_fn(inp)
+    reward_fn = _reward_model(inp.reward_model).log_d if spec.reward_model else None
+    human = human_data(inp.train_table)
+    kwargs = {}
+    if spec.needs_init_policy:
+        _, payload = load_policy(_required(inp.init_policy, "init_policy", job.pair))
+        kwargs["init_policy"] = payload["state_dict"]
+    if spec.uses_discriminator_init:
+        kwargs["discriminator_init"] = load_discriminator(
+            _required(inp.discriminator, "discriminator", job.pair), spec.ppo_reward)
+
+    def run(resume: bool) -> dict:
+        return registry.train_run(spec.agent, spec.reward, job.seed, job.config, job.out_dir,
+                                  env_fn, reward_fn=reward_fn, human=human, resume=resume,
+                                  **kwargs)
+
+    try:
+        return run(job.resume)
+    except DpwaError as exc:
+        if "saved with different settings" not in str(exc):
+            raise
+    shutil.rmtree(job.out_dir, ignore_errors=True)
+    return run(False)
+
+
+def evaluate_seed(job: SeedJob) -> dict:
+    """The best checkpoint of one seed on ``job.eval_seeds`` (fresh goals)."""
+    files = RunFiles(job.out_dir)
+    if not files.best.exists():
+        raise DpwaError(f"{files.best}: no trained policy (run `dvc repro train@{job.pair}`)")
+    policy, payload = load_policy(files.best)
+    env = make_env_fn(job.inputs)(0)
+    result = run_episodes(policy, env, job.eval_seeds)
+    return {"frames": payload.get("frames"), **{k: result.get(k) for k in EVAL_KEYS}}
+
+
+def final_eval_seeds(n: int) -> tuple[int, ...]:
+    """Goal seeds of the final evaluation (distinct from training and model-selection goals)."""
+    return tuple(FINAL_EVAL_SEED_BASE + i for i in range(n))
+
+
+def summarise(per_seed: dict[str, dict]) -> tuple[dict, dict]:
+    """Mean and (population) std over seeds of each metric; None where no seed has a value."""
+    mean, std = {}, {}
+    keys = sorted({k for m in per_seed.values() for k in m if k != "frames"})
+    for key in keys:
+        values = [m[key] for m in per_seed.values() if m.get(key) is not None]
+        mean[key] = float(np.mean(values)) if values else None
+        std[key] = float(np.std(values)) if values else None
+    return mean, std
+
+
+def _required(path: Path | None, what: str, pair: str) -> Path:
+    if path is None:
+        raise DpwaError(f"{pair}: needs {what} (the pretrain stage's output)")
+    if not Path(path).exists():
+        raise DpwaError(f"{path}: {what} not found (run `dvc repro pretrain`)")
+    return Path(path)

@@ -1,0 +1,101 @@
+"""Stage `evaluate@<agent>-<reward>`: each seed's best policy on fresh simulated dialogues.
+
+Writes ``metrics/eval/<pair>.json``: per-seed values and the mean ± std over seeds. The baselines
+(``rule``, ``random`` and ``supervised-warmup``) are evaluated on the same goals.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+
+from dpwa_cli import metrics, params
+from dpwa_cli.agents import registry
+from dpwa_cli.agents.executor import run_jobs
+from dpwa_cli.agents.runs import evaluate_seed, final_eval_seeds, make_env_fn, summarise
+from dpwa_cli.errors import DpwaError, exit_on_error
+from stages.train import jobs_for, seeds_from
+
+BASELINES = ("rule", "random", "supervised-warmup")
+
+
+def context(p: dict) -> dict:
+    """What every eval file records about how it was made."""
+    return {"dialogues": params.get(p, "evaluate.dialogues", kind=int),
+            "profile": params.get(p, "base.profile", default="paper"),
+            "split_map": params.get(p, "data.split_map", kind=str)}
+
+
+def evaluate_pair(p: dict, pair: str, seeds: list[int] | None = None,
+                  workers: int | None = None, progress: bool = True) -> dict:
+    """Mean ± std over seeds of the best checkpoints of ``pair``."""
+    spec = registry.pair_from_name(pair)
+    ctx = context(p)
+    eval_seeds = final_eval_seeds(ctx["dialogues"])
+    jobs = [replace(j, eval_seeds=eval_seeds) for j in jobs_for(p, pair, seeds or seeds_from(p))]
+    results = run_jobs(evaluate_seed, jobs, executor="local",
+                       workers=workers or params.get(p, "train.workers", kind=int),
+                       progress=progress, label=f"evaluate {pair}")
+    per_seed = {str(j.seed): r for j, r in zip(jobs, results, strict=True)}
+    mean, std = summarise(per_seed)
+    return {"pair": pair, "agent": spec.agent, "reward": spec.reward,
+            "frames": params.get(p, "train.frames", kind=int), "seeds": [j.seed for j in jobs],
+            **ctx, "per_seed": per_seed, "mean": mean, "std": std}
+
+
+def evaluate_baseline(p: dict, name: str) -> dict:
+    """The rule policy, the uniform random policy, or the supervised warm start (PPO's start)."""
+    from dpwa_cli.agents.checkpoint import load_policy
+    from dpwa_cli.agents.evaluation import run_episodes
+    from dpwa_cli.sim.session import aggregate, derive_seed, random_policy, rule_policy, run_episode
+    from stages.train import inputs_for
+
+    ctx = context(p)
+    eval_seeds = final_eval_seeds(ctx["dialogues"])
+    inputs = inputs_for(p, registry.pair_from_name("dqn-human"))
+    if name == "supervised-warmup":
+        path = Path("models/pretrain/policy.pt")
+        if not path.exists():
+            raise DpwaError(f"{path}: no warm-start policy (run `dvc repro pretrain`)")
+        policy, payload = load_policy(path)
+        result = run_episodes(policy, make_env_fn(inputs)(0), eval_seeds)
+    elif name in ("rule", "random"):
+        from dpwa_cli.sim.env import SimResources
+
+        res = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model)
+        session = res.session()
+        rule = rule_policy(res.db) if name == "rule" else None
+        episodes = [run_episode(session, s, rule or random_policy(derive_seed(s, "policy"),
+                                                                    len(res.vocab)))
+                    for s in eval_seeds]
+        result = aggregate(episodes)
+    else:
+        raise DpwaError(f"--baseline {name!r}: expected one of {', '.join(BASELINES)}")
+    keys = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions")
+    values = {k: result.get(k) for k in keys}
+    return {"pair": name, "agent": name, "reward": None, "frames": 0, "seeds": [0], **ctx,
+            "per_seed": {"0": values}, "mean": values, "std": dict.fromkeys(keys, 0.0)}
+
+
+@exit_on_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    target = parser.add_mutually_exclusive_group(required=True)
+    target.add_argument("--pair", help="e.g. dqn-gan-vae")
+    target.add_argument("--baseline", choices=BASELINES)
+    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    p = params.load(args.params)
+    name = args.pair or args.baseline
+    result = evaluate_pair(p, name) if args.pair else evaluate_baseline(p, name)
+    out = args.out or Path("metrics/eval") / f"{name}.json"
+    metrics.write(out, result)
+    mean, std = result["mean"], result["std"]
+    print(f"{name}: success {mean['success']:.3f} ± {std['success']:.3f}, "
+          f"turns {mean['turns']:.2f} ({len(result['seeds'])} seeds, {result['dialogues']} dialogues)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,65 @@
+"""Stage `pretrain`: the supervised warm-start policy (behaviour cloning on the human pairs) and the
+GAIL / AIRL discriminators pre-trained against it (paper §5.2: both pre-trained before RL)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from dpwa_cli import metrics, params
+from dpwa_cli.agents import registry
+from dpwa_cli.agents.adversarial import pretrain_discriminator
+from dpwa_cli.agents.checkpoint import load_policy, save_discriminator, save_policy
+from dpwa_cli.agents.evaluation import eval_goal_seeds, run_episodes
+from dpwa_cli.agents.runs import human_data, make_env_fn
+from dpwa_cli.agents.supervised import SupervisedConfig, train_supervised
+from dpwa_cli.errors import exit_on_error
+from stages.train import _build, config_for, inputs_for
+
+
+def run(p: dict, out_dir: Path = Path("models/pretrain"),
+        metrics_path: Path = Path("metrics/pretrain.json")) -> dict:
+    """Write policy.pt, gail.pt and airl.pt under ``out_dir``; returns the metrics."""
+    group = dict(params.get(p, "pretrain.policy", kind=dict))
+    group["seed"] = params.get(p, "base.seed", kind=int)
+    train, val = human_data(Path("data/vocab/train.parquet")), human_data(Path("data/vocab/val.parquet"))
+    from dpwa_cli.multiwoz.actions import load_vocab
+
+    group["n_actions"] = len(load_vocab(Path("data/vocab/actions.json")))
+    config = _build(SupervisedConfig, group, "pretrain.policy")
+    state_dict, fit = train_supervised(train.states, train.actions, val.states, val.actions, config)
+    # The warm start's success in simulation (the paper's is about 0.33).
+    inputs = inputs_for(p, registry.pair_from_name("dqn-human"))
+    n = params.get(p, "pretrain.eval_dialogues", kind=int)
+    policy_path = out_dir / "policy.pt"
+    save_policy(policy_path, state_dict, "supervised", 0, {})
+    policy, _ = load_policy(policy_path)
+    sim = run_episodes(policy, make_env_fn(inputs)(0), eval_goal_seeds(n))
+    result = {"policy": {k: v for k, v in fit.items() if not isinstance(v, list | dict)},
+              "policy_sim": {k: sim.get(k) for k in ("success", "complete", "turns", "return")}}
+    save_policy(policy_path, state_dict, "supervised", 0, result["policy_sim"])
+    for kind in ("gail", "airl"):
+        ppo_config = config_for(p, registry.pair_from_name(f"{kind}-adv"))
+        disc, disc_metrics = pretrain_discriminator(kind, train, state_dict, ppo_config,
+                                                    params.get(p, "base.seed", kind=int))
+        save_discriminator(out_dir / f"{kind}.pt", kind, disc, disc_metrics)
+        result[kind] = {k: float(v) for k, v in disc_metrics.items()
+                        if isinstance(v, int | float | np.floating)}
+    metrics.write(metrics_path, result)
+    return result
+
+
+@exit_on_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
+    args = parser.parse_args()
+    result = run(params.load(args.params))
+    print(f"warm start: val accuracy {result['policy'].get('val_accuracy')}, simulated success "
+          f"{result['policy_sim']['success']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,144 @@
+"""Stage `train@<agent>-<reward>`: train every seed of one agent × reward pair.
+
+Per seed: ``models/policy/<pair>/seed<k>/`` with curve.tsv, best.pt, last.pt and resume.pt; an
+interrupted run continues from resume.pt (the outputs are DVC ``persist``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import fields, replace
+from pathlib import Path
+
+from dpwa_cli import metrics, params
+from dpwa_cli.agents import registry
+from dpwa_cli.agents.dqn import DQNConfig
+from dpwa_cli.agents.executor import run_jobs
+from dpwa_cli.agents.ppo import PPOConfig
+from dpwa_cli.agents.runs import RunInputs, SeedJob, train_seed
+from dpwa_cli.errors import DpwaError, exit_on_error
+
+#: learned reward name -> reward model directory under models/reward
+REWARD_MODELS = {
+    "gan-vae": "gan-vae-full",
+    "gan-ae": "gan-ae-full",
+    "gan-vae-nohotel": "gan-vae-nohotel",
+    "gan-vae-full-factored": "gan-vae-fullfactored",
+}
+#: PPO-family agents whose params group overrides the `ppo` group
+PPO_GROUPS = {"ppo": None, "gail": "gail", "airl": "airl", "supervised": "supervised"}
+
+
+def _build(cls, values: dict, group: str):
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise DpwaError(f"params.yaml: {group}.{unknown[0]}: unknown key (expected one of "
+                        f"{', '.join(sorted(known))})")
+    try:
+        config = cls(**values)
+        config.validate()
+    except (TypeError, ValueError) as exc:
+        raise DpwaError(f"params.yaml: {group}: {exc}") from None
+    return config
+
+
+def config_for(p: dict, spec: registry.PairSpec) -> DQNConfig | PPOConfig:
+    """The algorithm's params group, with the `train` budget (frames, evaluation) applied."""
+    budget = {"max_frames": params.get(p, "train.frames", kind=int),
+              "eval_every": params.get(p, "train.eval_every", kind=int),
+              "eval_episodes": params.get(p, "train.eval_episodes", kind=int)}
+    if spec.algorithm == "dqn":
+        config = _build(DQNConfig, dict(params.get(p, "dqn", kind=dict)), "dqn")
+    else:
+        values = dict(params.get(p, "ppo", kind=dict))
+        group = PPO_GROUPS[spec.agent]
+        if group:
+            values.update(params.get(p, group, default={}, kind=dict))
+        config = _build(PPOConfig, values, group or "ppo")
+    return replace(config, **budget)
+
+
+def inputs_for(p: dict, spec: registry.PairSpec, root: Path = Path(".")) -> RunInputs:
+    """Artifact paths of a pair (reward model, warm start, discriminator, reward monitor)."""
+    reward = None
+    if spec.reward_model:
+        reward = root / "models/reward" / REWARD_MODELS[spec.reward_model] / "model.pt"
+        if not reward.exists():
+            raise DpwaError(f"{reward}: reward model not built "
+                            f"(run `dvc repro reward@{REWARD_MODELS[spec.reward_model]}`)")
+    monitor_name = params.get(p, "train.monitor_reward", default=None)
+    monitor = root / "models/reward" / monitor_name / "model.pt" if monitor_name else None
+    if monitor is not None and not monitor.exists():
+        raise DpwaError(f"{monitor}: train.monitor_reward model not built "
+                        f"(run `dvc repro reward@{monitor_name}`)")
+    return RunInputs(
+        db_dir=root / "data/raw/multiwoz/db",
+        vocab=root / "data/vocab/actions.json",
+        goal_model=root / "data/goals/goal_model.json",
+        train_table=root / "data/vocab/train.parquet",
+        reward_model=reward,
+        monitor_model=monitor,
+        init_policy=root / "models/pretrain/policy.pt" if spec.needs_init_policy else None,
+        discriminator=(root / f"models/pretrain/{spec.ppo_reward}.pt"
+                       if spec.uses_discriminator_init else None),
+        success_criterion=params.get(p, "train.success_criterion", kind=str),
+    )
+
+
+def jobs_for(p: dict, pair: str, seeds: list[int], out_root: Path = Path("models/policy"),
+             resume: bool = True) -> list[SeedJob]:
+    """One job per seed of ``pair``."""
+    spec = registry.pair_from_name(pair)
+    config, inputs = config_for(p, spec), inputs_for(p, spec)
+    return [SeedJob(pair, seed, config, out_root / pair / f"seed{seed}", inputs, resume)
+            for seed in seeds]
+
+
+def seeds_from(p: dict, override: str | None = None) -> list[int]:
+    """``train.seeds`` (a list, or a count n meaning 0..n-1), or a comma list from the CLI."""
+    raw = override if override is not None else params.get(p, "train.seeds")
+    if isinstance(raw, str):
+        try:
+            raw = [int(s) for s in raw.split(",") if s.strip()]
+        except ValueError:
+            raise DpwaError(f"--seeds {override!r}: expected comma-separated integers") from None
+    if isinstance(raw, int) and not isinstance(raw, bool):
+        raw = list(range(raw))
+    if not isinstance(raw, list) or not raw or not all(isinstance(s, int) for s in raw):
+        raise DpwaError(f"params.yaml: train.seeds must be a count or a list of integers, got {raw!r}")
+    return raw
+
+
+def run(p: dict, pair: str, seeds: list[int] | None = None, workers: int | None = None,
+        progress: bool = True) -> dict:
+    """Train all seeds of ``pair``; returns {seed: summary} and writes metrics/train/<pair>.json."""
+    seeds = seeds or seeds_from(p)
+    jobs = jobs_for(p, pair, seeds)
+    results = run_jobs(train_seed, jobs, executor=params.get(p, "train.executor", kind=str),
+                       workers=workers or params.get(p, "train.workers", kind=int),
+                       log_dir=Path("models/policy") / pair / "submitit",
+                       progress=progress, label=f"train {pair}")
+    summary = {str(job.seed): result for job, result in zip(jobs, results, strict=True)}
+    metrics.write(Path("metrics/train") / f"{pair}.json", {"pair": pair, "seeds": summary})
+    return summary
+
+
+@exit_on_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pair", required=True, help="e.g. dqn-gan-vae")
+    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
+    parser.add_argument("--seeds", default=None, help="comma-separated (default: train.seeds)")
+    parser.add_argument("--workers", type=int, default=None)
+    args = parser.parse_args()
+    p = params.load(args.params)
+    summary = run(p, args.pair, seeds_from(p, args.seeds) if args.seeds else None, args.workers)
+    for seed, result in summary.items():
+        best = result.get("best") or {}
+        print(f"{args.pair} seed {seed}: best success {best.get('success')} at "
+              f"{best.get('frames')} frames")
+
+
+if __name__ == "__main__":
+    main()
