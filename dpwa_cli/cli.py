@@ -164,74 +164,50 @@ def synth(
 @app.command()
 @one_line_errors
 def chat(
-    policy: str = typer.Option("rule", help="rule | random"),
-    seed: int = typer.Option(0),
+    policy: str = typer.Option("rule", help="rule | random (when no --agent is given)"),
+    agent: str = typer.Option(None, help="A trained agent, e.g. dqn (with --reward)."),
+    reward: str = typer.Option(None, help="Its reward, e.g. gan-vae."),
+    seed: int = typer.Option(0, help="Training seed of the agent (or the dialogue's, for rule/random)."),
+    goal_seed: int = typer.Option(None, help="Episode (goal) seed of the dialogue (default: --seed)."),
     db: Path = DbOpt, vocab: Path = VocabOpt, goal_model: Path = GoalsOpt,
     goal_split: Path = GoalSplitOpt,
 ) -> None:
     """Show one simulated dialogue act by act, with its goal and final metrics."""
     import json
 
-    from dpwa_cli.sim.session import (
-        SessionConfig,
-        derive_seed,
-        format_dialogue,
-        random_policy,
-        run_episode,
-    )
-    from dpwa_cli.sim.session import rule_policy as make_rule
+    from dpwa_cli.agents.system_agent import converse, load, load_rule
 
-    if policy not in ("rule", "random"):
-        raise DpwaError(f"--policy: expected 'rule' or 'random', got {policy!r}")
     res = _resources(db, vocab, goal_model, goal_split)
-    session = res.session(SessionConfig(record=True))
-    act = make_rule(res.db) if policy == "rule" else random_policy(derive_seed(seed, "policy"),
-                                                                   len(res.vocab))
-    metrics = run_episode(session, seed, act)
-    console.print(f"[bold]goal[/bold] {json.dumps(session.goal.to_json(), sort_keys=True)}",
-                  highlight=False)
-    for line in format_dialogue(session.log):
+    episode = seed if goal_seed is None else goal_seed
+    if agent or reward:
+        if not (agent and reward):
+            raise DpwaError("--agent and --reward go together")
+        run_dir = Path("models/policy") / _pair(agent, reward) / f"seed{seed}"
+        if not run_dir.exists():
+            raise DpwaError(f"{run_dir}: not trained (run `dvc repro train@{_pair(agent, reward)}`)")
+        system = load(run_dir, db_dir=db, vocab_path=vocab, normalizer=res.normalizer)
+    elif policy == "rule":
+        system = load_rule(db, normalizer=res.normalizer)
+    elif policy == "random":
+        system = None
+    else:
+        raise DpwaError(f"--policy: expected 'rule' or 'random', got {policy!r}")
+    if system is None:
+        from dpwa_cli.sim.session import SessionConfig, derive_seed, random_policy, run_episode
+
+        session = res.session(SessionConfig(record=True))
+        metrics = run_episode(session, episode, random_policy(derive_seed(episode, "policy"),
+                                                             len(res.vocab))).as_dict()
+        log, goal = session.log, session.goal
+    else:
+        log, metrics = converse(system, res, None, episode)
+        goal = res.session().goal_for(episode)
+    from dpwa_cli.sim.session import format_dialogue
+
+    console.print(f"[bold]goal[/bold] {json.dumps(goal.to_json(), sort_keys=True)}", highlight=False)
+    for line in format_dialogue(log):
         console.print(line, highlight=False)
-    console.print(metrics.as_dict())
-
-
-REWARD_NAMES = ("gan-vae-full", "gan-vae-nohotel", "gan-ae-full", "gan-ae-nohotel")
-
-
-def reward_model_path(reward: str, models_dir: Path = Path("models/reward")) -> Path:
-    """``gan-vae`` (short for gan-vae-full) or a full reward name -> its model file."""
-    name = reward if reward.count("-") == 2 else f"{reward}-full"
-    if name not in REWARD_NAMES:
-        raise DpwaError(f"--reward {reward!r}: expected one of gan-vae, gan-ae, "
-                        f"{', '.join(REWARD_NAMES)}")
-    path = models_dir / name / "model.pt"
-    if not path.exists():
-        raise DpwaError(f"{path}: reward model not built (run `dvc repro reward@{name}`)")
-    return path
-
-
-@reward_app.command("score")
-@one_line_errors
-def reward_score(
-    reward: str = typer.Option("gan-vae", help="gan-vae | gan-ae | gan-{vae,ae}-{full,nohotel}"),
-    split: str = typer.Option("val", help="train | val | test"),
-    seed: int = typer.Option(0),
-    tables_dir: Path = typer.Option(Path("data/vocab"), "--tables"),
-) -> None:
-    """Mean D(s,a) on human pairs, on action-swapped pairs and on generator samples of a split."""
-    from dpwa_cli.reward.data import load_pairs
-    from dpwa_cli.reward.model import RewardModel, score_split
-
-    if split not in ("train", "val", "test"):
-        raise DpwaError(f"--split: expected train, val or test, got {split!r}")
-    model = RewardModel.load(reward_model_path(reward))
-    states, actions, _ = load_pairs(tables_dir / f"{split}.parquet")
-    result = score_split(model, states, actions, seed)
-    table = Table("pairs", "value", title=f"{reward} on {split} ({result['n']} human pairs)")
-    for key in ("mean_d_human", "mean_log_d_human", "mean_d_swapped", "mean_d_generated",
-                "auc_human_vs_swapped"):
-        table.add_row(key, f"{result[key]:.4f}")
-    console.print(table)
+    console.print(metrics)
 
 
 def _pair(agent: str, reward: str) -> str:

@@ -5,4 +5,22 @@ One readable file per algorithm: ``dqn`` (DQN, WDQN, WDQN-keep), ``ppo`` (PPO; G
 (GAIL/AIRL discriminators). Shared pieces: ``buffers`` (replay, human transitions),
 ``evaluation`` (goal seeds, episode stream, evaluation loop), ``checkpoint`` (run files, resume),
 ``networks`` (MLPs). ``registry`` names the paper's agent x reward pairs and runs one seed.
+``system_agent`` (re-exported: ``load``, ``load_rule``, ``SystemAgent``) talks to a trained policy
+at the act level.
 """
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["SystemAgent", "load", "load_rule"]
+
+
+def __getattr__(name: str) -> Any:
+    """``dpwa_cli.agents.load`` / ``SystemAgent`` / ``load_rule`` (imported on first use, so the
+    training modules do not pull in the simulator)."""
+    if name in __all__:
+        from dpwa_cli.agents import system_agent
+
+        return getattr(system_agent, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

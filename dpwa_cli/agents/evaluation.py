@@ -43,6 +43,7 @@ INFO_KEYS = (
     "inform_f1",
     "book_rate",
     "malformed",
+    "reward_monitor",  # mean D(s, a) of the episode (reward.wrappers.RewardMonitor)
 )
 
 
