@@ -14,6 +14,10 @@ vars:
       gail-adv: {group: ppo, variant: gail, needs: models/pretrain, needs2: data/vocab}
       airl-adv: {group: ppo, variant: airl, needs: models/pretrain, needs2: data/vocab}
       supervised-tf: {group: ppo, variant: supervised, needs: models/pretrain, needs2: data/vocab}
+      transfer-dqn-human: {group: dqn, variant: transfer, needs: data/vocab, needs2: data/vocab}
+      transfer-dqn-gan-vae: {group: dqn, variant: transfer, needs: models/reward/gan-vae-full/model.pt, needs2: data/vocab}
+      transfer-dqn-gan-vae-nohotel: {group: dqn, variant: transfer, needs: models/reward/gan-vae-nohotel/model.pt, needs2: data/vocab}
+      transfer-dqn-gan-vae-full-factored: {group: dqn, variant: transfer, needs: models/reward/gan-vae-fullfactored/model.pt, needs2: data/vocab}
 
 stages:
   fetch:
@@ -103,6 +107,7 @@ stages:
       gan-vae-nohotel: {enc: vae}
       gan-ae-full: {enc: ae}
       gan-ae-nohotel: {enc: ae}
+      gan-vae-fullfactored: {enc: vae}   # all domains, factored actions (transfer study)
     do:
       cmd: python -m stages.reward --name ${key} --no-progress
       deps:
@@ -205,5 +210,66 @@ stages:
       metrics:
         - metrics/eval/${item}.json
 
+  report:
+    cmd: python -m stages.report
+    deps:
+      - stages/report.py
+      - dpwa_cli/report
+      - metrics/eval            # all evaluate@* and baseline@* outputs
+      - metrics/reward
+      - metrics/data.json
+      - models/policy           # the learning curves of every train@* stage
+    params:
+      - base.profile
+      - data.split_map
+      - train.monitor_reward
+    outs:
+      - reports/results.md:
+          cache: false
+      - reports/figures:
+          cache: false
+      - reports/curves:
+          cache: false
+    metrics:
+      - reports/metrics.json:
+          cache: false
+
 metrics:
   - metrics/data.json
+  - reports/metrics.json
+
+plots:
+  - DQN family success (Fig. 1):
+      x: frames
+      y:
+        reports/curves/wdqn-keep-human.tsv: success_mean
+        reports/curves/wdqn-keep-gan-ae.tsv: success_mean
+        reports/curves/wdqn-human.tsv: success_mean
+        reports/curves/wdqn-gan-ae.tsv: success_mean
+        reports/curves/wdqn-gan-vae.tsv: success_mean
+        reports/curves/dqn-human.tsv: success_mean
+        reports/curves/dqn-gan-ae.tsv: success_mean
+        reports/curves/dqn-gan-vae.tsv: success_mean
+      x_label: training frames
+      y_label: success rate (mean over seeds)
+  - r_GAN-VAE during training (Fig. 2):
+      x: frames
+      y:
+        reports/curves/dqn-human.tsv: reward_monitor_mean
+        reports/curves/dqn-gan-vae.tsv: reward_monitor_mean
+  - PPO family success (Fig. 3):
+      x: frames
+      y:
+        reports/curves/ppo-human.tsv: success_mean
+        reports/curves/ppo-gan-vae.tsv: success_mean
+        reports/curves/gail-adv.tsv: success_mean
+        reports/curves/airl-adv.tsv: success_mean
+        reports/curves/supervised-tf.tsv: success_mean
+  - Transfer to Hotel (Fig. 4):
+      x: frames
+      y:
+        reports/curves/transfer-dqn-human.tsv: success_mean
+        reports/curves/transfer-dqn-gan-vae.tsv: success_mean
+        reports/curves/transfer-dqn-gan-vae-nohotel.tsv: success_mean
+        reports/curves/transfer-dqn-gan-vae-full-factored.tsv: success_mean
+  - reports/figures

@@ -69,6 +69,9 @@ train:                      # budget and fan-out shared by every agent x reward 
   success_criterion: success   # r_Human pays +2T on: success (strict) | complete (user satisfied)
   monitor_reward: gan-vae-full # reward model whose mean D is logged on evaluation dialogues (Fig. 2)
 
+transfer:                   # paper §5.3: transfer-* pairs train and evaluate on goals of these domains
+  domains: [hotel]
+
 evaluate:
   dialogues: 1000           # fresh simulated dialogues per seed (goals unseen in training)
 

@@ -269,6 +269,16 @@ def evaluate(
     console.print(table)
 
 
+@app.command()
+@one_line_errors
+def report(params: Path = ParamsOpt,
+           metrics_dir: Path = typer.Option(Path("metrics"), "--metrics-dir")) -> None:
+    """Print the main results table (DQN family and baselines, next to the paper's numbers)."""
+    from stages.report import main_table
+
+    console.print(main_table(metrics_dir=metrics_dir, params_path=params))
+
+
 def _pm(mean, std) -> str:
     return "—" if mean is None else f"{mean:.3f} ± {std:.3f}"
 

@@ -15,7 +15,7 @@ from dpwa_cli.agents import registry
 from dpwa_cli.agents.executor import run_jobs
 from dpwa_cli.agents.runs import evaluate_seed, final_eval_seeds, make_env_fn, summarise
 from dpwa_cli.errors import DpwaError, exit_on_error
-from stages.train import jobs_for, seeds_from
+from stages.train import jobs_for, parse_pair, seeds_from
 
 BASELINES = ("rule", "random", "supervised-warmup")
 
@@ -30,7 +30,7 @@ def context(p: dict) -> dict:
 def evaluate_pair(p: dict, pair: str, seeds: list[int] | None = None,
                   workers: int | None = None, progress: bool = True) -> dict:
     """Mean ± std over seeds of the best checkpoints of ``pair``."""
-    spec = registry.pair_from_name(pair)
+    spec, _ = parse_pair(pair)
     ctx = context(p)
     eval_seeds = final_eval_seeds(ctx["dialogues"])
     jobs = [replace(j, eval_seeds=eval_seeds) for j in jobs_for(p, pair, seeds or seeds_from(p))]

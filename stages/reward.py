@@ -21,6 +21,7 @@ from dpwa_cli.reward.gan import GanConfig, train_reward
 ENCODERS = ("vae", "ae")
 HELD_OUT = "hotel"  # the transfer variant's unseen domain (paper §5.3)
 VARIANTS = {"full": {"exclude_domains": (), "action_repr": "onehot"},
+            "fullfactored": {"exclude_domains": (), "action_repr": "factored"},
             "nohotel": {"exclude_domains": (HELD_OUT,), "action_repr": "factored"}}
 NAMES = tuple(f"gan-{e}-{v}" for e in ENCODERS for v in VARIANTS)
 

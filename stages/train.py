@@ -25,6 +25,8 @@ REWARD_MODELS = {
     "gan-vae-nohotel": "gan-vae-nohotel",
     "gan-vae-full-factored": "gan-vae-fullfactored",
 }
+#: prefix of the transfer study's pairs (paper §5.3): trained and evaluated on `transfer.domains`
+TRANSFER = "transfer-"
 #: PPO-family agents whose params group overrides the `ppo` group
 PPO_GROUPS = {"ppo": None, "gail": "gail", "airl": "airl", "supervised": "supervised"}
 
@@ -59,7 +61,14 @@ def config_for(p: dict, spec: registry.PairSpec) -> DQNConfig | PPOConfig:
     return replace(config, **budget)
 
 
-def inputs_for(p: dict, spec: registry.PairSpec, root: Path = Path(".")) -> RunInputs:
+def parse_pair(pair: str) -> tuple[registry.PairSpec, bool]:
+    """``transfer-dqn-gan-vae-nohotel`` -> (the dqn-gan-vae-nohotel spec, True)."""
+    transfer = pair.startswith(TRANSFER)
+    return registry.pair_from_name(pair[len(TRANSFER):] if transfer else pair), transfer
+
+
+def inputs_for(p: dict, spec: registry.PairSpec, root: Path = Path("."),
+               transfer: bool = False) -> RunInputs:
     """Artifact paths of a pair (reward model, warm start, discriminator, reward monitor)."""
     reward = None
     if spec.reward_model:
@@ -83,14 +92,15 @@ def inputs_for(p: dict, spec: registry.PairSpec, root: Path = Path(".")) -> RunI
         discriminator=(root / f"models/pretrain/{spec.ppo_reward}.pt"
                        if spec.uses_discriminator_init else None),
         success_criterion=params.get(p, "train.success_criterion", kind=str),
+        goal_domains=tuple(params.get(p, "transfer.domains", kind=list)) if transfer else (),
     )
 
 
 def jobs_for(p: dict, pair: str, seeds: list[int], out_root: Path = Path("models/policy"),
              resume: bool = True) -> list[SeedJob]:
     """One job per seed of ``pair``."""
-    spec = registry.pair_from_name(pair)
-    config, inputs = config_for(p, spec), inputs_for(p, spec)
+    spec, transfer = parse_pair(pair)
+    config, inputs = config_for(p, spec), inputs_for(p, spec, transfer=transfer)
     return [SeedJob(pair, seed, config, out_root / pair / f"seed{seed}", inputs, resume)
             for seed in seeds]
 

@@ -59,7 +59,8 @@ def built(tmp_path_factory, mirror_dir: Path):
             autoencoder.run(p, kind, Path("data/processed/train.parquet"),
                             Path("data/processed/val.parquet"), Path(f"models/autoencoder/{kind}.pt"),
                             Path(f"metrics/autoencoder/{kind}.json"), progress=False)
-        for name, enc in (("gan-vae-full", "vae"), ("gan-ae-full", "ae")):
+        for name, enc in (("gan-vae-full", "vae"), ("gan-ae-full", "ae"),
+                          ("gan-vae-nohotel", "vae"), ("gan-vae-fullfactored", "vae")):
             reward.run(p, name, Path("data/vocab/train.parquet"), Path("data/vocab/val.parquet"),
                        Path("data/vocab/actions.json"), Path(f"models/autoencoder/{enc}.pt"),
                        Path(f"models/reward/{name}"), Path(f"metrics/reward/{name}.json"),
@@ -124,9 +125,14 @@ def test_missing_reward_model_and_corrupt_checkpoint(built) -> None:
 
     work, p = built
     os.chdir(work)
-    with pytest.raises(DpwaError, match="gan-vae-nohotel/model.pt: reward model not built"):
-        train.jobs_for(p, "dqn-gan-vae-nohotel", [0])
-    assert not (work / "models/policy/dqn-gan-vae-nohotel").exists()
+    missing = work / "models/reward/gan-ae-full/model.pt"
+    missing.rename(missing.with_suffix(".bak"))
+    try:
+        with pytest.raises(DpwaError, match="gan-ae-full/model.pt: reward model not built"):
+            train.jobs_for(p, "dqn-gan-ae", [5])
+    finally:
+        missing.with_suffix(".bak").rename(missing)
+    assert not (work / "models/policy/dqn-gan-ae/seed5").exists()
     seed_dir = work / "models/policy/corrupt/seed0"
     seed_dir.mkdir(parents=True)
     (seed_dir / "best.pt").write_bytes(b"definitely not a checkpoint")

@@ -40,6 +40,7 @@ class RunInputs:
     init_policy: Path | None = None  # PPO family: the supervised warm start
     discriminator: Path | None = None  # GAIL/AIRL: the pre-trained discriminator
     success_criterion: str = "success"
+    goal_domains: tuple[str, ...] = ()  # train and evaluate only on goals of these domains
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,12 @@ def make_env_fn(inputs: RunInputs) -> EnvFn:
     from dpwa_cli.sim.env import MultiWozEnv, SimResources
 
     resources = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model)
+    if inputs.goal_domains:
+        from dataclasses import replace
+
+        from dpwa_cli.multiwoz.goals import only_domains
+
+        resources = replace(resources, goals=only_domains(resources.goals, inputs.goal_domains))
     monitor = _reward_model(inputs.monitor_model) if inputs.monitor_model else None
 
     def env_fn(_seed: int):

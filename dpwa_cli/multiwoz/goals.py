@@ -313,6 +313,18 @@ class GoalModel:
         return cls(n, orderings, domains)
 
 
+def only_domains(model: GoalModel, allowed: tuple[str, ...]) -> GoalModel:
+    """The model restricted to goals whose domains are all in ``allowed`` (orderings renormalised).
+
+    Used by the transfer study (paper §5.3), whose agents train and are evaluated on Hotel goals.
+    """
+    kept = {k: v for k, v in model.orderings.items() if k and set(k) <= set(allowed)}
+    total = sum(kept.values())
+    if not total:
+        raise DpwaError(f"goal model: no goal ordering uses only {', '.join(allowed)}")
+    return GoalModel(model.n_dialogues, {k: v / total for k, v in kept.items()}, model.domains)
+
+
 def save_goal_model(model: GoalModel, path: Path) -> None:
     """Atomically write ``model`` as sorted, indented JSON (byte-identical for equal models)."""
     write_text(path, json.dumps(model.to_json(), sort_keys=True, indent=1) + "\n")

@@ -1,0 +1,313 @@
+"""The Markdown tables of ``reports/results.md`` and the terminal table of ``dpwa report``.
+
+Every number in our columns comes from a pipeline output (``metrics/eval``, ``metrics/reward``,
+``metrics/data.json``); the paper's numbers appear only in columns labelled "paper". A pair with
+no evaluation file is listed as "not run".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from rich.table import Table
+
+from dpwa_cli.report import paper
+from dpwa_cli.report.aggregate import value
+
+NOT_RUN = "not run"
+NA = "n/a"  # evaluated, but the value is null
+
+
+@dataclass(frozen=True)
+class ReportContext:
+    """What the report states besides the numbers: the git revision and params.yaml's profile."""
+
+    git_rev: str = "unknown"
+    profile: str = "paper"
+    split_map: str = "paper"
+
+
+#: the DQN family in the row order of the paper's Table 1
+DQN_FAMILY = tuple(paper.TABLE1)
+PPO_FAMILY = ("supervised-warmup", "ppo-human", "ppo-gan-vae", "gail-adv", "airl-adv",
+              "supervised-tf")
+BASELINES = ("rule", "random")
+TRANSFER_PREFIX = "transfer-"
+#: transfer runs in the paper's order (Fig. 4); any other transfer-* run follows, sorted
+TRANSFER_ORDER = ("transfer-dqn-human", "transfer-dqn-gan-vae", "transfer-dqn-gan-vae-nohotel",
+                  "transfer-dqn-gan-vae-full-factored")
+
+NAMES = {
+    "wdqn-keep-human": "WDQN_keep(Human)",
+    "wdqn-keep-gan-ae": "WDQN_keep(GAN-AE)",
+    "wdqn-human": "WDQN(Human)",
+    "wdqn-gan-ae": "WDQN(GAN-AE)",
+    "wdqn-gan-vae": "WDQN(GAN-VAE)",
+    "dqn-human": "DQN(Human)",
+    "dqn-gan-ae": "DQN(GAN-AE)",
+    "dqn-gan-vae": "DQN(GAN-VAE)",
+    "dqn-gan-vae-nohotel": "DQN_new(GAN-VAE + NoHotel)",
+    "dqn-gan-vae-full-factored": "DQN_new(GAN-VAE + FullDomain)",
+    "supervised-warmup": "Supervised warm-up (PPO start)",
+    "ppo-human": "PPO(Human)",
+    "ppo-gan-vae": "PPO(GAN-VAE)",
+    "gail-adv": "GAIL",
+    "airl-adv": "AIRL",
+    "supervised-tf": "Supervised (teacher forcing)",
+    "rule": "Rule policy",
+    "random": "Random policy",
+    "transfer-dqn-human": "DQN(Human)",
+    "transfer-dqn-gan-vae": "DQN_ori(GAN-VAE + FullDomain)",
+    "transfer-dqn-gan-vae-nohotel": "DQN_new(GAN-VAE + NoHotel)",
+    "transfer-dqn-gan-vae-full-factored": "DQN_new(GAN-VAE + FullDomain)",
+}
+
+TURNS_NOTE = ("The paper does not define its \"average turn\" (system turns only, or user + system "
+              "turns); our *avg turns* counts user + system turns of a dialogue (the user's opening "
+              "and closing acts included) and *system actions* counts system turns only, so neither "
+              "is guaranteed to measure what the paper's column does.")
+
+
+def display_name(pair: str) -> str:
+    return NAMES.get(pair, pair)
+
+
+# ---------------------------------------------------------------------------------- formatting
+def mean_std(entry: Mapping[str, Any] | None, key: str, digits: int) -> str:
+    """``"0.870 ± 0.012"``; the mean alone when the std is null; "not run" / "n/a"."""
+    if entry is None:
+        return NOT_RUN
+    m = value(entry, key, "mean")
+    if m is None:
+        return NA
+    s = value(entry, key, "std")
+    return f"{m:.{digits}f}" if s is None else f"{m:.{digits}f} ± {s:.{digits}f}"
+
+
+def number(v: Any, digits: int = 3) -> str:
+    if v is None or isinstance(v, bool) or not isinstance(v, int | float):
+        return NA if v is None else str(v)
+    if isinstance(v, float) and math.isnan(v):
+        return NA
+    return str(v) if isinstance(v, int) else f"{v:.{digits}f}"
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    def line(cells: Sequence[str]) -> str:
+        return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
+
+    out = [line(header), "|" + "|".join("---" for _ in header) + "|"]
+    out.extend(line(r) for r in rows)
+    return "\n".join(out)
+
+
+def _seeds_text(seeds: Any) -> str:
+    if isinstance(seeds, list):
+        return f"{len(seeds)} ({', '.join(str(s) for s in seeds)})"
+    return NA if seeds is None else str(seeds)
+
+
+def _setting(entries: Mapping[str, Mapping[str, Any]], key: str, fmt=str) -> str:
+    """One setting over the evaluated rows: a single value, or each value with its pairs."""
+    groups: dict[str, list[str]] = {}
+    for pair, entry in entries.items():
+        groups.setdefault(fmt(entry.get(key)) if entry.get(key) is not None else NA, []).append(pair)
+    if len(groups) == 1:
+        return next(iter(groups))
+    return "; ".join(f"{v} ({', '.join(p)})" for v, p in groups.items())
+
+
+def settings_line(entries: Mapping[str, Mapping[str, Any] | None], ctx: ReportContext) -> str:
+    """Frames, seeds, evaluation dialogues, profile, split map and git revision of a table."""
+    done = {p: e for p, e in entries.items() if e is not None}
+    rev = f"git revision: {ctx.git_rev}"
+    if not done:
+        return (f"no pair of this table evaluated yet · profile: {ctx.profile} · split map: "
+                f"{ctx.split_map} (params.yaml) · {rev}")
+    parts = [f"frames: {_setting(done, 'frames')}",
+             f"seeds: {_setting(done, 'seeds', _seeds_text)}",
+             f"evaluation dialogues: {_setting(done, 'dialogues')}"]
+    for key, label, current in (("profile", "profile", ctx.profile),
+                                ("split_map", "split map", ctx.split_map)):
+        text = _setting(done, key)
+        if {str(e.get(key)) for e in done.values()} != {current}:
+            text += f" (params.yaml now: {current})"
+        parts.append(f"{label}: {text}")
+    parts.append(rev)
+    return " · ".join(parts)
+
+
+def _section(title: str, entries: Mapping[str, Mapping | None], ctx: ReportContext, table: str,
+             notes: Sequence[str] = ()) -> str:
+    out = [f"## {title}", "", f"*{settings_line(entries, ctx)}*", "", table]
+    if notes:
+        out += [""] + [f"- {n}" for n in notes]
+    return "\n".join(out) + "\n"
+
+
+# -------------------------------------------------------------------------------------- tables
+def table1(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
+    """Table 1 (DQN family) in the paper's row order, ours next to the paper's."""
+    entries = {p: evals.get(p) for p in DQN_FAMILY}
+    header = ["agent", "pair", "success (ours, mean ± std)", "avg turns (user+system, ours)",
+              "system actions (ours)", "success (paper)", "avg turn (paper)"]
+    rows = []
+    for pair, e in entries.items():
+        success, turns = paper.TABLE1[pair]
+        rows.append([display_name(pair), f"`{pair}`", mean_std(e, "success", 3),
+                     mean_std(e, "turns", 2), mean_std(e, "system_actions", 2),
+                     f"{success:.3f}", f"{turns:.3f}"])
+    notes = ["*paper* columns: Table 1 of Li et al. (2020), 500k frames, 8 seeds, best checkpoint; "
+             "*ours*: mean ± std over seeds of the evaluate stage (`metrics/eval/<pair>.json`).",
+             TURNS_NOTE,
+             "success is the strict success rate (README glossary)."]
+    return _section("Table 1: DQN family", entries, ctx, markdown_table(header, rows), notes)
+
+
+def ppo_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
+    entries = {p: evals.get(p) for p in PPO_FAMILY}
+    header = ["agent", "pair", "success (ours, mean ± std)", "avg turns (user+system, ours)",
+              "system actions (ours)", "success (paper, §5.2 text)"]
+    rows = [[display_name(p), f"`{p}`", mean_std(e, "success", 3), mean_std(e, "turns", 2),
+             mean_std(e, "system_actions", 2), paper.PPO_TEXT.get(p, "—")]
+            for p, e in entries.items()]
+    notes = ["*paper* column: approximate values from the text of §5.2 (the paper gives them "
+             "only as curves, Fig. 3); the warm-up row is the supervised policy every PPO-family "
+             "agent starts from.", TURNS_NOTE]
+    return _section("PPO family", entries, ctx, markdown_table(header, rows), notes)
+
+
+_FULL_COLUMNS = (("success", "success", 3), ("complete", "complete", 3),
+                 ("inform_f1", "inform F1", 3), ("book_rate", "book rate", 3),
+                 ("turns", "avg turns (user+system)", 2), ("system_actions", "system actions", 2))
+
+
+def _full_rows(entries: Mapping[str, Mapping | None]) -> list[list[str]]:
+    return [[display_name(p), f"`{p}`", *(mean_std(e, k, d) for k, _, d in _FULL_COLUMNS)]
+            for p, e in entries.items()]
+
+
+def baselines_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
+    entries = {p: evals.get(p) for p in BASELINES}
+    header = ["policy", "pair", *(label for _, label, _ in _FULL_COLUMNS)]
+    notes = ["The paper reports no rule or random baseline; these are our simulator's reference "
+             "points (mean ± std over the evaluation seeds)."]
+    return _section("Baselines", entries, ctx, markdown_table(header, _full_rows(entries)), notes)
+
+
+def transfer_pairs(evals: Mapping[str, Mapping]) -> list[str]:
+    found = [p for p in evals if p.startswith(TRANSFER_PREFIX)]
+    return [p for p in TRANSFER_ORDER if p in found] + sorted(p for p in found
+                                                              if p not in TRANSFER_ORDER)
+
+
+def transfer_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
+    pairs = transfer_pairs(evals)
+    title = "Transfer to the Hotel domain (§5.3)"
+    if not pairs:
+        return (f"## {title}\n\n*{settings_line({}, ctx)}*\n\n{NOT_RUN}: no "
+                f"`metrics/eval/{TRANSFER_PREFIX}*.json` exists yet.\n")
+    entries = {p: evals[p] for p in pairs}
+    header = ["agent", "pair", "reward model", "success (ours, mean ± std)", "complete (ours)",
+              "book rate (ours)", "avg turns (user+system, ours)",
+              "paper (§5.3 / Fig. 4, qualitative)"]
+    rows = []
+    for p, e in entries.items():
+        base = p[len(TRANSFER_PREFIX):]
+        rows.append([display_name(p), f"`{p}`", str(e.get("reward") or NA),
+                     mean_std(e, "success", 3), mean_std(e, "complete", 3),
+                     mean_std(e, "book_rate", 3), mean_std(e, "turns", 2),
+                     paper.TRANSFER_TEXT.get(base, "—")])
+    notes = ["Trained and evaluated on Hotel goals; `gan-vae-nohotel` never saw a Hotel dialogue, "
+             "`*-factored` / `-nohotel` reward models read actions as domain ⊕ intent ⊕ slot "
+             "(DQN_new), `gan-vae` reads one-hot actions (DQN_ori). The paper gives no numbers "
+             "for this study, only the ordering its *paper* column quotes."]
+    return _section(title, entries, ctx, markdown_table(header, rows), notes)
+
+
+def other_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
+    """Evaluated pairs no other table lists (so that nothing evaluated is silently dropped)."""
+    listed = set(DQN_FAMILY) | set(PPO_FAMILY) | set(BASELINES) | set(transfer_pairs(evals))
+    entries = {p: e for p, e in evals.items() if p not in listed}
+    if not entries:
+        return ""
+    header = ["agent", "pair", *(label for _, label, _ in _FULL_COLUMNS)]
+    return _section("Other evaluated pairs", entries, ctx,
+                    markdown_table(header, _full_rows(entries)))
+
+
+def reward_table(reward: Mapping[str, Mapping], ctx: ReportContext) -> str:
+    title = "Reward models (validation split)"
+    line = f"*profile: {ctx.profile} · split map: {ctx.split_map} · git revision: {ctx.git_rev}*"
+    if not reward:
+        return f"## {title}\n\n{line}\n\n{NOT_RUN}: no `metrics/reward/*.json` exists yet.\n"
+    header = ["model", "encoder", "actions", "epochs", "train pairs", "AUC human vs swapped",
+              "AUC (hotel)", "D human", "D swapped", "D generated", "D human (hotel)",
+              "D human (paper)"]
+    rows = []
+    for name, m in reward.items():
+        rows.append([f"`{name}`", str(m.get("encoder", NA)), str(m.get("action_repr", NA)),
+                     number(m.get("epochs")), number(m.get("n_train")),
+                     number(m.get("auc_val")), number(m.get("auc_val_hotel")),
+                     number(m.get("d_real_val")), number(m.get("d_swapped_val")),
+                     number(m.get("d_fake_val")), number(m.get("d_real_val_hotel")),
+                     f"≈ {paper.HUMAN_VAL_D:.2f}" if name == "gan-vae-full" else "—"])
+    notes = ["D = mean discriminator output on validation pairs: human (state, action), the same "
+             "states with a swapped action, and the auxiliary generator's pairs; the AUC separates "
+             "human from swapped pairs.",
+             "*paper* column: mean r_GAN-VAE output on human validation dialogues (§5.1)."]
+    body = markdown_table(header, rows)
+    return f"## {title}\n\n{line}\n\n{body}\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
+
+
+_DATA_COLUMNS = (("dialogues", "dialogues", 0), ("system_turns", "system turns", 0),
+                 ("rows", "rows", 0), ("empty_system_acts", "empty system acts", 0),
+                 ("dst_joint_accuracy", "DST joint acc.", 3),
+                 ("dst_slot_accuracy", "DST slot acc.", 3),
+                 ("mapped_exact", "mapped exact", 3), ("mapped_subset", "mapped subset", 3),
+                 ("mapped_nearest", "mapped nearest", 3),
+                 ("distinct_actions", "distinct actions", 0))
+
+
+def data_table(data: Mapping[str, Any] | None, ctx: ReportContext) -> str:
+    title = "Data coverage"
+    if data is None:
+        return f"## {title}\n\n{NOT_RUN}: `metrics/data.json` does not exist yet.\n"
+    vocab = data.get("vocab") or {}
+    line = (f"*split map: {data.get('split_map', NA)} · vocabulary: {number(vocab.get('size'))} "
+            f"actions (recipe {vocab.get('recipe', NA)}, counts {vocab.get('counts', NA)}) · "
+            f"profile: {ctx.profile} · git revision: {ctx.git_rev}*")
+    header = ["split", *(label for _, label, _ in _DATA_COLUMNS)]
+    rows = []
+    for split in ("train", "val", "test"):
+        m = data.get(split)
+        if isinstance(m, Mapping):
+            rows.append([split, *(number(m.get(k), d) for k, _, d in _DATA_COLUMNS)])
+    notes = ["mapped exact / subset / nearest: share of system acts equal to a vocabulary action, "
+             "covered by a larger one, or mapped to the nearest one."]
+    body = markdown_table(header, rows)
+    return f"## {title}\n\n{line}\n\n{body}\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
+
+
+# ---------------------------------------------------------------------------------- terminal
+def main_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> Table:
+    """The DQN family (Table 1) and the rule/random baselines as a rich table."""
+    shown = {p: evals.get(p) for p in (*DQN_FAMILY, *BASELINES)}
+    table = Table(title="DQN family (Table 1) and baselines",
+                  caption=settings_line(shown, ctx), caption_justify="left")
+    for col, justify in (("agent", "left"), ("success (ours)", "right"),
+                         ("avg turns (user+system, ours)", "right"), ("success (paper)", "right"),
+                         ("avg turn (paper)", "right")):
+        table.add_column(col, justify=justify)
+    for pair in DQN_FAMILY:
+        success, turns = paper.TABLE1[pair]
+        table.add_row(display_name(pair), mean_std(shown[pair], "success", 3),
+                      mean_std(shown[pair], "turns", 2), f"{success:.3f}", f"{turns:.3f}")
+    table.add_section()
+    for pair in BASELINES:
+        table.add_row(display_name(pair), mean_std(shown[pair], "success", 3),
+                      mean_std(shown[pair], "turns", 2), "—", "—")
+    return table

@@ -1,0 +1,328 @@
+"""The report: tables from synthetic evaluation files, curve aggregation over seeds, figures,
+reports/metrics.json and the stage's error behaviour."""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from rich.console import Console
+
+from dpwa_cli.errors import DpwaError
+from dpwa_cli.report import aggregate, paper, tables
+from dpwa_cli.report.figures import write_figures
+from dpwa_cli.report.tables import ReportContext
+from stages import report
+
+REPO = Path(__file__).resolve().parents[1]
+CTX = ReportContext(git_rev="abc1234", profile="quick", split_map="mirror")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def eval_entry(pair: str, success: float | None = 0.8766, success_std: float | None = 0.0123,
+               turns: float = 14.5, frames: int = 100000, seeds=(0, 1, 2), **settings) -> dict:
+    keys = aggregate.EVAL_KEYS
+    mean = dict.fromkeys(keys, 0.5) | {"success": success, "turns": turns, "system_actions": 7.0}
+    std = dict.fromkeys(keys, 0.01) | {"success": success_std, "turns": 0.25}
+    agent, _, reward = pair.partition("-")
+    return {"pair": pair, "agent": agent, "reward": reward, "frames": frames, "seeds": list(seeds),
+            "dialogues": 1000, "profile": "quick", "split_map": "mirror",
+            "per_seed": {str(s): mean for s in seeds}, "mean": mean, "std": std, **settings}
+
+
+def write_eval(metrics_dir: Path, entry: dict, name: str | None = None) -> None:
+    path = metrics_dir / "eval" / f"{name or entry['pair']}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(entry))
+
+
+def write_curve(policy_dir: Path, pair: str, seed: int, rows: list[dict]) -> None:
+    path = policy_dir / pair / f"seed{seed}" / "curve.tsv"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cols = list(rows[0])
+    lines = ["\t".join(cols)] + ["\t".join("" if r.get(c) is None else str(r[c]) for c in cols)
+                                 for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def simple_curve(policy_dir: Path, pair: str, seeds=(0, 1), monitor: bool = False) -> None:
+    for seed in seeds:
+        rows = [{"frames": f, "success": min(1.0, 0.1 * i + 0.05 * seed), "complete": 0.1 * i,
+                 "turns": 30 - i, "return": -40 + 10 * i,
+                 **({"reward_monitor": 0.3 + 0.05 * i} if monitor else {})}
+                for i, f in enumerate(range(0, 5000, 1000))]
+        write_curve(policy_dir, pair, seed, rows)
+
+
+REWARD = {"name": "gan-vae-full", "encoder": "vae", "action_repr": "onehot", "epochs": 40,
+          "n_train": 7286, "auc_val": 0.911, "auc_val_hotel": 0.91, "d_real_val": 0.745834,
+          "d_swapped_val": 0.246, "d_fake_val": 0.4977, "d_real_val_hotel": 0.7389}
+DATA = {"split_map": "mirror", "vocab": {"size": 300, "recipe": "reference", "counts": "train"},
+        **{s: {"dialogues": 999, "rows": 7286, "system_turns": 7365, "empty_system_acts": 79,
+               "dst_joint_accuracy": 0.5367, "dst_slot_accuracy": 0.9698, "mapped_exact": 0.6253,
+               "mapped_subset": 0.367, "mapped_nearest": 0.0077, "distinct_actions": 247}
+           for s in ("train", "val", "test")}}
+
+
+def write_inputs(tmp: Path) -> tuple[Path, Path]:
+    metrics_dir, policy_dir = tmp / "metrics", tmp / "models" / "policy"
+    (metrics_dir / "reward").mkdir(parents=True)
+    (metrics_dir / "reward" / "gan-vae-full.json").write_text(json.dumps(REWARD))
+    (metrics_dir / "data.json").write_text(json.dumps(DATA))
+    for pair in ("dqn-human", "dqn-gan-vae", "rule", "transfer-dqn-gan-vae-nohotel"):
+        write_eval(metrics_dir, eval_entry(pair))
+    simple_curve(policy_dir, "dqn-human", monitor=True)
+    simple_curve(policy_dir, "dqn-gan-vae", monitor=True)
+    simple_curve(policy_dir, "transfer-dqn-gan-vae-nohotel", seeds=(0,))
+    return metrics_dir, policy_dir
+
+
+def table_rows(markdown: str, title: str) -> dict[str, list[str]]:
+    """The rows of the Markdown table under heading ``title``, keyed by their first `code` cell."""
+    section = markdown.split(f"## {title}", 1)[1].split("\n## ", 1)[0]
+    rows = {}
+    for line in section.splitlines():
+        if line.startswith("| ") and "`" in line:
+            cells = [c.strip() for c in line.strip("|").split(" | ")]
+            rows[next(c for c in cells if c.startswith("`")).strip("`")] = cells
+    return rows
+
+
+# ---------------------------------------------------------------------------------- tables
+def test_table1_mean_std_not_run_paper_columns_and_settings():
+    evals = {"dqn-human": eval_entry("dqn-human")}
+    md = tables.table1(evals, CTX)
+    header = next(line for line in md.splitlines() if line.startswith("| agent"))
+    for col in ("success (ours, mean ± std)", "avg turns (user+system, ours)", "success (paper)",
+                "avg turn (paper)"):
+        assert col in header
+    rows = table_rows(md, "Table 1: DQN family")
+    assert list(rows) == list(paper.TABLE1)  # the paper's row order
+    assert rows["dqn-human"][2:7] == ["0.877 ± 0.012", "14.50 ± 0.25", "7.00 ± 0.01", "0.870",
+                                      "14.960"]
+    assert rows["wdqn-human"][2:5] == ["not run"] * 3
+    assert rows["wdqn-human"][5:] == ["0.906", "13.580"]  # paper numbers even when not run
+    assert "git revision: abc1234" in md and "profile: quick" in md and "split map: mirror" in md
+    assert "frames: 100000" in md and "seeds: 3 (0, 1, 2)" in md
+    assert "evaluation dialogues: 1000" in md
+    assert "does not define" in md  # the note on the paper's unclear "average turn"
+
+
+def test_null_values_and_mixed_settings():
+    evals = {"dqn-human": eval_entry("dqn-human", success=None),
+             "dqn-gan-vae": eval_entry("dqn-gan-vae", success_std=None, frames=5000,
+                                       profile="paper")}
+    rows = table_rows(tables.table1(evals, CTX), "Table 1: DQN family")
+    assert rows["dqn-human"][2] == "n/a"
+    assert rows["dqn-gan-vae"][2] == "0.877"
+    line = tables.settings_line(evals, CTX)
+    assert "frames: 100000 (dqn-human); 5000 (dqn-gan-vae)" in line
+    assert "(params.yaml now: quick)" in line  # an eval file's profile differs from params.yaml
+
+
+def test_other_tables():
+    evals = {p: eval_entry(p) for p in ("ppo-human", "gail-adv", "random", "dqn-strange",
+                                        "transfer-zzz", "transfer-dqn-human")}
+    ppo = tables.ppo_table(evals, CTX)
+    assert "success (paper, §5.2 text)" in ppo
+    rows = table_rows(ppo, "PPO family")
+    assert list(rows) == list(tables.PPO_FAMILY)
+    assert rows["gail-adv"][-1] == paper.PPO_TEXT["gail-adv"]
+    assert rows["airl-adv"][2] == "not run"
+    base = table_rows(tables.baselines_table(evals, CTX), "Baselines")
+    assert base["random"][2] == "0.877 ± 0.012" and base["rule"][2] == "not run"
+    transfer = tables.transfer_table(evals, CTX)
+    assert list(table_rows(transfer, "Transfer")) == ["transfer-dqn-human", "transfer-zzz"]
+    assert "not run" in tables.transfer_table({}, CTX)
+    assert list(table_rows(tables.other_table(evals, CTX), "Other")) == ["dqn-strange"]
+    assert tables.other_table({}, CTX) == ""
+
+
+def test_results_markdown_has_only_paper_numbers_without_evaluations(tmp_path):
+    report.run({"data": {"split_map": "mirror"}}, tmp_path / "metrics", tmp_path / "policy",
+               tmp_path / "reports", "abc1234")
+    md = (tmp_path / "reports" / "results.md").read_text()
+    for title, ours in (("Table 1: DQN family", slice(2, 5)), ("PPO family", slice(2, 5)),
+                        ("Baselines", slice(2, 8))):
+        for cells in table_rows(md, title).values():
+            assert set(cells[ours]) == {"not run"}
+    assert "Profile: **paper**" in md  # base.profile defaults to paper
+    assert md.count("skipped: no learning curve yet") == 4
+    assert not list((tmp_path / "reports" / "figures").iterdir())
+    assert json.loads((tmp_path / "reports" / "metrics.json").read_text()) == {}
+
+
+def test_main_table_renders():
+    table = tables.main_table({"dqn-gan-vae": eval_entry("dqn-gan-vae")}, CTX)
+    assert table.row_count == len(paper.TABLE1) + len(tables.BASELINES)
+    out = io.StringIO()
+    Console(file=out, width=200).print(table)
+    text = out.getvalue()
+    assert "0.877 ± 0.012" in text and "0.985" in text and "not run" in text
+    assert "abc1234" in text
+
+
+def test_main_table_from_stage(tmp_path):
+    metrics_dir, _ = write_inputs(tmp_path)
+    (tmp_path / "params.yaml").write_text("base: {profile: quick}\ndata: {split_map: mirror}\n")
+    table = report.main_table(metrics_dir, tmp_path / "params.yaml", git_rev="r1")
+    assert table.row_count == len(paper.TABLE1) + len(tables.BASELINES)
+
+
+# ------------------------------------------------------------------------------ aggregation
+def test_aggregate_two_seeds_with_different_lengths(tmp_path):
+    write_curve(tmp_path, "p", 0, [{"frames": 0, "success": 0.0, "reward_monitor": 0.2, "x": 1},
+                                   {"frames": 100, "success": 0.5, "reward_monitor": 0.4, "x": 1},
+                                   {"frames": 200, "success": 1.0, "reward_monitor": 0.6, "x": 1}])
+    write_curve(tmp_path, "p", 1, [{"frames": 0, "success": 0.2, "reward_monitor": None},
+                                   {"frames": 100, "success": 0.7, "reward_monitor": 0.8}])
+    curve = aggregate.pair_curve(tmp_path, "p")
+    assert list(curve.columns) == ["frames", "success_mean", "success_std", "reward_monitor_mean",
+                                   "reward_monitor_std", "seeds"]  # x: only in seed 0
+    assert curve["frames"].tolist() == [0, 100]  # the common frames
+    np.testing.assert_allclose(curve["success_mean"], [0.1, 0.6])
+    np.testing.assert_allclose(curve["success_std"], [0.1, 0.1])  # population std
+    np.testing.assert_allclose(curve["reward_monitor_mean"], [0.2, 0.6])  # frame 0: seed 0 only
+    np.testing.assert_allclose(curve["reward_monitor_std"], [0.0, 0.2])
+    assert curve["seeds"].tolist() == [2, 2]
+    tsv = aggregate.curve_tsv(curve).splitlines()
+    assert tsv[0].split("\t")[:3] == ["frames", "success_mean", "success_std"]
+    assert tsv[1].split("\t")[:3] == ["0", "0.1", "0.1"]
+    assert aggregate.pair_curve(tmp_path, "absent") is None
+    assert aggregate.curve_pairs(tmp_path) == ["p"]
+
+
+def test_single_seed_std_is_zero_and_missing_everywhere_is_empty(tmp_path):
+    write_curve(tmp_path, "p", 3, [{"frames": 0, "success": 0.5, "reward_monitor": None}])
+    curve = aggregate.pair_curve(tmp_path, "p")
+    assert curve["success_std"].tolist() == [0.0]
+    assert aggregate.curve_tsv(curve).splitlines()[1].split("\t") == ["0", "0.5", "0", "", "", "1"]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("success\n0.5\n", "no 'frames' column"),
+    ("frames\tsuccess\n0\t0.1\n0\t0.2\n", "repeats"),
+    ("frames\tsuccess\nx\t0.1\n", "whole numbers"),
+    ("", "corrupt curve file"),
+])
+def test_bad_curve_names_the_file(tmp_path, text, message):
+    path = tmp_path / "p" / "seed0" / "curve.tsv"
+    path.parent.mkdir(parents=True)
+    path.write_text(text)
+    with pytest.raises(DpwaError, match=message) as err:
+        aggregate.pair_curve(tmp_path, "p")
+    assert str(path) in str(err.value)
+
+
+def test_seeds_sharing_no_frame(tmp_path):
+    write_curve(tmp_path, "p", 0, [{"frames": 0, "success": 0.1}])
+    write_curve(tmp_path, "p", 1, [{"frames": 5, "success": 0.1}])
+    with pytest.raises(DpwaError, match="share no evaluation frame"):
+        aggregate.pair_curve(tmp_path, "p")
+
+
+def test_eval_files_missing_skipped_corrupt_named(tmp_path):
+    assert aggregate.load_evals(tmp_path / "nothing") == {}
+    write_eval(tmp_path, eval_entry("dqn-human"))
+    assert list(aggregate.load_evals(tmp_path / "eval")) == ["dqn-human"]
+    assert aggregate.load_eval(tmp_path / "eval" / "absent.json") is None
+    bad = tmp_path / "eval" / "dqn-gan-ae.json"
+    for text, message in (("{not json", "corrupt evaluation file"),
+                          ("[1, 2]", "JSON object"),
+                          ('{"pair": "x"}', "no 'mean'"),
+                          ('{"mean": {"success": "high"}}', "mean.success")):
+        bad.write_text(text)
+        with pytest.raises(DpwaError, match=message) as err:
+            aggregate.load_evals(tmp_path / "eval")
+        assert str(bad) in str(err.value)
+
+
+def test_stage_exits_with_one_line_error_on_corrupt_eval(tmp_path):
+    write_eval(tmp_path / "metrics", eval_entry("dqn-human"))
+    (tmp_path / "metrics" / "eval" / "rule.json").write_text("{")
+    (tmp_path / "params.yaml").write_text("data: {split_map: mirror}\n")
+    proc = subprocess.run([sys.executable, "-m", "stages.report", "--params",
+                           str(tmp_path / "params.yaml"), "--metrics-dir",
+                           str(tmp_path / "metrics"), "--policy-dir", str(tmp_path / "policy"),
+                           "--out", str(tmp_path / "reports")], cwd=REPO, capture_output=True,
+                          text=True)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        f"error: {tmp_path / 'metrics' / 'eval' / 'rule.json'}: corrupt evaluation file "
+        "(JSONDecodeError)"]
+    assert not (tmp_path / "reports").exists()
+
+
+# ---------------------------------------------------------------------- figures and stage
+def test_stage_writes_everything(tmp_path):
+    metrics_dir, policy_dir = write_inputs(tmp_path)
+    out = tmp_path / "reports"
+    p = {"base": {"profile": "quick"}, "data": {"split_map": "mirror"}}
+    summary = report.run(p, metrics_dir, policy_dir, out, "abc1234")
+
+    figs = out / "figures"
+    assert sorted(f.name for f in figs.iterdir()) == ["dqn_family.png",
+                                                      "reward_during_training.png", "transfer.png"]
+    for f in figs.iterdir():
+        data = f.read_bytes()
+        assert data[:8] == PNG_MAGIC and len(data) > 1000
+    md = (out / "results.md").read_text()
+    assert "![Fig. 1: learning curves of the DQN family](figures/dqn_family.png)" in md
+    assert "figures/transfer.png)" in md
+    assert "Fig. 3: learning curves of the PPO family (`figures/ppo_family.png`): skipped" in md
+    assert table_rows(md, "Transfer")["transfer-dqn-gan-vae-nohotel"][3] == "0.877 ± 0.012"
+    assert table_rows(md, "Reward models")["gan-vae-full"][7] == "0.746"
+    assert "| train | 999 | 7365 | 7286 | 79 | 0.537 |" in md
+
+    assert sorted(f.name for f in (out / "curves").iterdir()) == [
+        "dqn-gan-vae.tsv", "dqn-human.tsv", "transfer-dqn-gan-vae-nohotel.tsv"]
+    curve = pd.read_csv(out / "curves" / "dqn-human.tsv", sep="\t")
+    assert {"frames", "success_mean", "success_std", "reward_monitor_mean", "seeds"} <= set(curve)
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics == summary
+    assert set(metrics) == {"dqn-human", "dqn-gan-vae", "rule", "transfer-dqn-gan-vae-nohotel",
+                            "reward", "data"}
+    assert metrics["dqn-human"] == {"success": 0.8766, "turns": 14.5}
+    assert metrics["reward"] == {"gan-vae-full": {"auc": 0.911, "auc_hotel": 0.91,
+                                                  "d_human": 0.745834}}
+    assert metrics["data"] == {"train_dialogues": 999, "train_rows": 7286, "vocab_size": 300,
+                               "mapped_exact": 0.6253, "dst_joint_accuracy": 0.5367}
+
+    # rerun: byte-identical outputs (no timestamps in the PNGs)
+    before = {f.relative_to(out): f.read_bytes() for f in out.rglob("*") if f.is_file()}
+    report.run(p, metrics_dir, policy_dir, out, "abc1234")
+    after = {f.relative_to(out): f.read_bytes() for f in out.rglob("*") if f.is_file()}
+    assert before == after
+
+
+def test_null_metrics_left_out_of_metrics_json(tmp_path):
+    write_eval(tmp_path / "metrics", eval_entry("dqn-human", success=None))
+    summary = report.run({"data": {"split_map": "mirror"}}, tmp_path / "metrics",
+                         tmp_path / "policy", tmp_path / "reports", "r")
+    assert summary == {"dqn-human": {"turns": 14.5}}
+
+
+def test_figures_skipped_when_no_curves(tmp_path):
+    results = write_figures(tmp_path / "f", {}, {}, {})
+    assert [r.written for r in results] == [False] * 4
+    assert all("skipped" in r.note for r in results)
+    assert not list((tmp_path / "f").iterdir())
+
+
+def test_reward_figure_needs_the_monitor_column(tmp_path):
+    simple_curve(tmp_path / "policy", "dqn-human", monitor=False)
+    curves = aggregate.all_curves(tmp_path / "policy")
+    written = {r.file: r.written for r in write_figures(tmp_path / "f", curves, {}, {})}
+    assert written == {"dqn_family.png": True, "reward_during_training.png": False,
+                       "ppo_family.png": False, "transfer.png": False}
+
+
+def test_git_revision_outside_a_repository(tmp_path):
+    assert report.git_revision(tmp_path) == "unknown"
