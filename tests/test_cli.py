@@ -101,3 +101,17 @@ def test_simulate_chat_synth(workdir: Path) -> None:
     assert bad.exit_code == 1 and "--policy" in bad.output
     missing = runner.invoke(app, ["simulate"])  # no goal model built in this directory
     assert missing.exit_code == 1 and "goal_model.json" in missing.output
+
+
+def test_report_prints_the_main_table(workdir: Path) -> None:
+    values = {"success": 0.625, "complete": 0.7, "inform_f1": 0.5, "book_rate": 0.4, "turns": 14.2,
+              "system_actions": 6.6}
+    result = {"pair": "dqn-human", "agent": "dqn", "reward": "human", "frames": 1000,
+              "seeds": [0], "dialogues": 10, "profile": "quick", "split_map": "paper",
+              "per_seed": {"0": values}, "mean": values, "std": dict.fromkeys(values, 0.0)}
+    (workdir / "metrics/eval").mkdir(parents=True)
+    (workdir / "metrics/eval/dqn-human.json").write_text(json.dumps(result))
+    out = runner.invoke(app, ["report"], terminal_width=200)
+    assert out.exit_code == 0, out.output
+    assert "DQN(Human)" in out.output and "0.625" in out.output and "0.870" in out.output
+    assert "not run" in out.output  # the pairs without an evaluation file
