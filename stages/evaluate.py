@@ -13,9 +13,15 @@ from pathlib import Path
 from dpwa_cli import metrics, params
 from dpwa_cli.agents import registry
 from dpwa_cli.agents.executor import run_jobs
-from dpwa_cli.agents.runs import evaluate_seed, final_eval_seeds, make_env_fn, summarise
+from dpwa_cli.agents.runs import (
+    evaluate_seed,
+    final_eval_seeds,
+    make_env_fn,
+    parse_pair,
+    summarise,
+)
 from dpwa_cli.errors import DpwaError, exit_on_error
-from stages.train import jobs_for, parse_pair, seeds_from
+from stages.train import jobs_for, seeds_from
 
 BASELINES = ("rule", "random", "supervised-warmup")
 

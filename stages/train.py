@@ -15,7 +15,7 @@ from dpwa_cli.agents import registry
 from dpwa_cli.agents.dqn import DQNConfig
 from dpwa_cli.agents.executor import run_jobs
 from dpwa_cli.agents.ppo import PPOConfig
-from dpwa_cli.agents.runs import RunInputs, SeedJob, train_seed
+from dpwa_cli.agents.runs import RunInputs, SeedJob, parse_pair, train_seed
 from dpwa_cli.errors import DpwaError, exit_on_error
 
 #: learned reward name -> reward model directory under models/reward
@@ -25,8 +25,6 @@ REWARD_MODELS = {
     "gan-vae-nohotel": "gan-vae-nohotel",
     "gan-vae-full-factored": "gan-vae-fullfactored",
 }
-#: prefix of the transfer study's pairs (paper §5.3): trained and evaluated on `transfer.domains`
-TRANSFER = "transfer-"
 #: PPO-family agents whose params group overrides the `ppo` group
 PPO_GROUPS = {"ppo": None, "gail": "gail", "airl": "airl", "supervised": "supervised"}
 
@@ -59,12 +57,6 @@ def config_for(p: dict, spec: registry.PairSpec) -> DQNConfig | PPOConfig:
             values.update(params.get(p, group, default={}, kind=dict))
         config = _build(PPOConfig, values, group or "ppo")
     return replace(config, **budget)
-
-
-def parse_pair(pair: str) -> tuple[registry.PairSpec, bool]:
-    """``transfer-dqn-gan-vae-nohotel`` -> (the dqn-gan-vae-nohotel spec, True)."""
-    transfer = pair.startswith(TRANSFER)
-    return registry.pair_from_name(pair[len(TRANSFER):] if transfer else pair), transfer
 
 
 def inputs_for(p: dict, spec: registry.PairSpec, root: Path = Path("."),

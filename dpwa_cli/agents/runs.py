@@ -22,6 +22,8 @@ from dpwa_cli.errors import DpwaError
 
 #: goal seeds of the final evaluation: outside the training and during-training ranges
 FINAL_EVAL_SEED_BASE = 2_000_000
+#: prefix of the transfer study's pairs (paper §5.3), trained and evaluated on a few domains' goals
+TRANSFER = "transfer-"
 #: the summary keys of one evaluation that the eval metrics keep
 EVAL_KEYS = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions",
              "return", "reward_monitor")
@@ -54,6 +56,12 @@ class SeedJob:
     inputs: RunInputs
     resume: bool = True
     eval_seeds: tuple[int, ...] = field(default=())
+
+
+def parse_pair(pair: str) -> tuple[registry.PairSpec, bool]:
+    """``transfer-dqn-gan-vae-nohotel`` -> (the dqn-gan-vae-nohotel spec, True)."""
+    transfer = pair.startswith(TRANSFER)
+    return registry.pair_from_name(pair[len(TRANSFER):] if transfer else pair), transfer
 
 
 def human_data(table_path: Path) -> HumanData:
@@ -101,7 +109,7 @@ def _reward_model(path: Path):
 def train_seed(job: SeedJob) -> dict:
     """Train one seed; resumes from ``out_dir``/resume.pt unless it was saved with other settings
     (then the stale run is discarded and training starts afresh)."""
-    spec = registry.pair_from_name(job.pair)
+    spec, _ = parse_pair(job.pair)
     inp = job.inputs
     env_fn = make_env_fn(inp)
     reward_fn = _reward_model(inp.reward_model).log_d if spec.reward_model else None
