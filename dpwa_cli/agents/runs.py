@@ -14,7 +14,13 @@ import numpy as np
 
 from dpwa_cli.agents import registry
 from dpwa_cli.agents.buffers import HumanData
-from dpwa_cli.agents.checkpoint import RunFiles, load_discriminator, load_policy
+from dpwa_cli.agents.checkpoint import (
+    RESUME_FORMAT,
+    RunFiles,
+    load_checkpoint,
+    load_discriminator,
+    load_policy,
+)
 from dpwa_cli.agents.dqn import DQNConfig
 from dpwa_cli.agents.evaluation import EnvFn, run_episodes
 from dpwa_cli.agents.ppo import PPOConfig
@@ -107,8 +113,12 @@ def _reward_model(path: Path):
 
 
 def train_seed(job: SeedJob) -> dict:
-    """Train one seed; resumes from ``out_dir``/resume.pt unless it was saved with other settings
-    (then the stale run is discarded and training starts afresh)."""
+    """Train one seed; an *interrupted* run resumes from ``out_dir``/resume.pt. A finished run, or
+    one saved with other settings, is discarded and trained afresh: DVC only re-runs a finished
+    stage when something it depends on (code, params, data) has changed."""
+    files = RunFiles(job.out_dir)
+    if files.resume.exists() and load_checkpoint(files.resume, RESUME_FORMAT).get("finished"):
+        shutil.rmtree(job.out_dir)
     spec, _ = parse_pair(job.pair)
     inp = job.inputs
     env_fn = make_env_fn(inp)
