@@ -23,8 +23,9 @@ from pathlib import Path
 
 import torch
 
+from dpwa_cli import torch_files
 from dpwa_cli.agents.networks import greedy_policy
-from dpwa_cli.atomic import atomic_path, write_text
+from dpwa_cli.atomic import write_text
 from dpwa_cli.errors import DpwaError
 
 POLICY_FORMAT = "dpwa-policy-v1"
@@ -44,20 +45,13 @@ class RunFiles:
 
 
 def save_checkpoint(path: Path, payload: Mapping) -> None:
-    with atomic_path(path) as tmp:
-        torch.save(dict(payload), tmp)
+    torch_files.save(path, payload)
 
 
 def load_checkpoint(path: Path, expected_format: str) -> dict:
     """Load a checkpoint written by :func:`save_checkpoint`; DpwaError naming ``path`` if bad."""
-    path = Path(path)
-    if not path.is_file():
-        raise DpwaError(f"{path}: checkpoint not found")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # noqa: BLE001 - any unpickling failure means a corrupt file
-        raise DpwaError(f"{path}: corrupt or unreadable checkpoint ({type(err).__name__})") from None
-    if not isinstance(payload, dict) or payload.get("format") != expected_format:
+    payload = torch_files.load(path, "checkpoint")
+    if payload.get("format") != expected_format:
         raise DpwaError(f"{path}: not a {expected_format} checkpoint")
     return payload
 

@@ -33,15 +33,9 @@ _SEED_DIR = re.compile(r"seed(\d+)")
 # --------------------------------------------------------------------------------- evaluations
 def load_eval(path: str | Path) -> dict[str, Any] | None:
     """One evaluation file, or None when it does not exist; DpwaError naming it when corrupt."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
+    data = load_json_object(path, "evaluation")
+    if data is None:
         return None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DpwaError(f"{path}: corrupt evaluation file ({type(exc).__name__})") from None
-    if not isinstance(data, dict):
-        raise DpwaError(f"{path}: evaluation file must hold a JSON object")
     for key in ("mean", "std"):
         if key in data and not isinstance(data[key], dict | type(None)):
             raise DpwaError(f"{path}: '{key}' must be an object of metric values")
@@ -185,7 +179,7 @@ def _cell(v: Any) -> str:
 REWARD_MODELS = ("gan-vae-full", "gan-vae-nohotel", "gan-ae-full", "gan-ae-nohotel")
 
 
-def load_json_object(path: str | Path) -> dict[str, Any] | None:
+def load_json_object(path: str | Path, kind: str = "metrics") -> dict[str, Any] | None:
     """A JSON object file, None when missing; DpwaError naming it when corrupt or not an object."""
     path = Path(path)
     try:
@@ -193,9 +187,9 @@ def load_json_object(path: str | Path) -> dict[str, Any] | None:
     except FileNotFoundError:
         return None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DpwaError(f"{path}: corrupt metrics file ({type(exc).__name__})") from None
+        raise DpwaError(f"{path}: corrupt {kind} file ({type(exc).__name__})") from None
     if not isinstance(data, dict):
-        raise DpwaError(f"{path}: metrics file must hold a JSON object")
+        raise DpwaError(f"{path}: {kind} file must hold a JSON object")
     return data
 
 

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from dpwa_cli.atomic import atomic_path
+from dpwa_cli import torch_files
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.reward.data import STATE_DIM
 from dpwa_cli.reward.seeding import deterministic, make_generator, seeded_init
@@ -227,19 +227,12 @@ def save_autoencoder(model: Autoencoder, path: str | Path, metrics: dict | None 
     """Write ``models/autoencoder/<kind>.pt`` atomically."""
     payload = autoencoder_payload(model)
     payload["metrics"] = dict(metrics or {})
-    with atomic_path(path) as tmp:
-        torch.save(payload, tmp)
+    torch_files.save(path, payload)
 
 
 def load_autoencoder(path: str | Path) -> Autoencoder:
     """Read a saved autoencoder (eval mode, frozen); DpwaError if missing or corrupt."""
-    path = Path(path)
-    if not path.is_file():
-        raise DpwaError(f"{path}: autoencoder file not found (run the autoencoder stage)")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises many types for a corrupt file
-        raise DpwaError(f"{path}: not a readable torch file ({type(e).__name__})") from None
+    payload = torch_files.load(path, "autoencoder", "run the autoencoder stage")
     return autoencoder_from_payload(payload, str(path))
 
 

@@ -40,7 +40,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from dpwa_cli.atomic import atomic_path, write_text
+from dpwa_cli import torch_files
+from dpwa_cli.atomic import write_text
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.reward.autoencoder import Autoencoder, autoencoder_payload, embed
 from dpwa_cli.reward.data import STATE_DIM, Pairs, domain_mask
@@ -573,8 +574,7 @@ def train_reward(
         "autoencoder": autoencoder_payload(encoder),
         "metrics": metrics,
     }
-    with atomic_path(out_dir / "model.pt") as tmp:
-        torch.save(payload, tmp)
+    torch_files.save(out_dir / "model.pt", payload)
     return metrics
 
 
@@ -584,15 +584,11 @@ def _say(progress: bool, msg: str) -> None:
 
 
 def _save_checkpoint(path: Path, payload: dict) -> None:
-    with atomic_path(path) as tmp:
-        torch.save(payload, tmp)
+    torch_files.save(path, payload)
 
 
 def _load_checkpoint(path: Path) -> dict:
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises many types for a corrupt file
-        raise DpwaError(f"{path}: not a readable checkpoint ({type(e).__name__}); delete it") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+    ckpt = torch_files.load(path, "reward checkpoint")
+    if ckpt.get("format") != CHECKPOINT_FORMAT:
         raise DpwaError(f"{path}: expected a {CHECKPOINT_FORMAT} checkpoint; delete it")
     return ckpt

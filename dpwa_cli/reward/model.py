@@ -70,16 +70,9 @@ class RewardModel:
     @classmethod
     def load(cls, path: str | Path) -> RewardModel:
         """Read ``models/reward/<name>/model.pt``; DpwaError if it is missing or corrupt."""
-        import torch
+        from dpwa_cli import torch_files
 
-        path = Path(path)
-        if not path.is_file():
-            raise DpwaError(f"{path}: reward model not found (run the reward stage)")
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as e:  # torch raises many types for a corrupt file
-            raise DpwaError(f"{path}: not a readable torch file ({type(e).__name__})") from None
-        return cls(payload, str(path))
+        return cls(torch_files.load(path, "reward model", "run the reward stage"), str(path))
 
     # ---------------------------------------------------------------- inference
 
