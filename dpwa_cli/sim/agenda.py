@@ -394,15 +394,19 @@ class AgendaUser:
             if slot in g.reqt:
                 g.reqt[slot] = f'"{value}"' if value in _NOT_SURE else value
 
+    def _reinform(self, domain: str, failed: dict, real: dict) -> None:
+        """Inform the real goal value of every slot where it differs from the failed one."""
+        diaact = _INFORM[domain]
+        for slot, value in failed.items():
+            actual = real.get(slot, _DONTCARE)
+            if actual != value:
+                self._push(diaact, slot, actual)
+
     def _nooffer(self, domain: str) -> bool:
         """No entity: switch from fail_info to the real info, else give up (True)."""
         g = self._goals[domain]
         if g.fail_info:
-            diaact = _INFORM[domain]
-            for slot, value in g.want_info.items():
-                real = g.info.get(slot, _DONTCARE)
-                if real != value:
-                    self._push(diaact, slot, real)
+            self._reinform(domain, g.want_info, g.info)
             g.want_info = g.info
             g.fail_info = False
             return False
@@ -415,11 +419,7 @@ class AgendaUser:
         """Booking failed: switch from fail_book to the real book, else give up (True)."""
         g = self._goals[domain]
         if g.fail_book:
-            diaact = _INFORM[domain]
-            for slot, value in g.want_book.items():
-                real = g.book.get(slot, _DONTCARE)
-                if real != value:
-                    self._push(diaact, slot, real)
+            self._reinform(domain, g.want_book, g.book)
             g.want_book = g.book
             g.fail_book = False
             return False
