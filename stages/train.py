@@ -7,7 +7,7 @@ interrupted run continues from resume.pt (the outputs are DVC ``persist``).
 from __future__ import annotations
 
 import argparse
-from dataclasses import fields, replace
+from dataclasses import replace
 from pathlib import Path
 
 from dpwa_cli import metrics, params
@@ -16,6 +16,7 @@ from dpwa_cli.agents.dqn import DQNConfig
 from dpwa_cli.agents.executor import run_jobs
 from dpwa_cli.agents.ppo import PPOConfig
 from dpwa_cli.agents.runs import RunInputs, SeedJob, parse_pair, train_seed
+from dpwa_cli.configs import from_mapping
 from dpwa_cli.errors import DpwaError, exit_on_error
 
 #: learned reward name -> reward model directory under models/reward
@@ -30,16 +31,9 @@ PPO_GROUPS = {"ppo": None, "gail": "gail", "airl": "airl", "supervised": "superv
 
 
 def _build(cls, values: dict, group: str):
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise DpwaError(f"params.yaml: {group}.{unknown[0]}: unknown key (expected one of "
-                        f"{', '.join(sorted(known))})")
-    try:
-        config = cls(**values)
-        config.validate()
-    except (TypeError, ValueError) as exc:
-        raise DpwaError(f"params.yaml: {group}: {exc}") from None
+    """The ``group`` params as a validated config (one-line errors name the key)."""
+    config = from_mapping(cls, values, f"params.yaml: {group}")
+    config.validate()
     return config
 
 

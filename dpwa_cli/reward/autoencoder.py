@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +19,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from dpwa_cli import torch_files
+from dpwa_cli.configs import from_mapping
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.reward.data import STATE_DIM
 from dpwa_cli.reward.seeding import deterministic, make_generator, seeded_init
@@ -58,18 +59,7 @@ class AutoencoderConfig:
     @classmethod
     def from_dict(cls, d: dict, where: str = "autoencoder") -> AutoencoderConfig:
         """Build from a mapping, naming unknown keys."""
-        types = {f.name: f.type for f in fields(cls)}
-        unknown = sorted(set(d) - set(types))
-        if unknown:
-            raise DpwaError(f"{where}.{unknown[0]}: unknown key (known: {', '.join(sorted(types))})")
-        kw = dict(d)
-        for k, v in kw.items():
-            if types[k] == "float" and isinstance(v, str | int) and not isinstance(v, bool):
-                try:
-                    kw[k] = float(v)  # YAML 1.1 reads 1e-3 as a string
-                except ValueError:
-                    raise DpwaError(f"{where}.{k}: expected a number, got {v!r}") from None
-        return cls(**kw)
+        return from_mapping(cls, d, where)
 
 
 class Autoencoder(nn.Module):

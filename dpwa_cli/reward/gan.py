@@ -32,7 +32,7 @@ import json
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +42,7 @@ from torch.nn import functional as F
 
 from dpwa_cli import torch_files
 from dpwa_cli.atomic import write_text
+from dpwa_cli.configs import from_mapping
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.reward.autoencoder import Autoencoder, autoencoder_payload, embed
 from dpwa_cli.reward.data import STATE_DIM, Pairs, domain_mask
@@ -121,18 +122,7 @@ class GanConfig:
     @classmethod
     def from_dict(cls, d: Mapping, where: str = "reward") -> GanConfig:
         """Build from a mapping (e.g. a params group), naming unknown keys."""
-        types = {f.name: f.type for f in fields(cls)}
-        unknown = sorted(set(d) - set(types))
-        if unknown:
-            raise DpwaError(f"{where}.{unknown[0]}: unknown key")
-        kw = dict(d)
-        for k, v in kw.items():
-            if types[k] == "float" and isinstance(v, str | int) and not isinstance(v, bool):
-                try:
-                    kw[k] = float(v)  # YAML 1.1 reads 5e-4 as a string
-                except ValueError:
-                    raise DpwaError(f"{where}.{k}: expected a number, got {v!r}") from None
-        return cls(**kw)
+        return from_mapping(cls, d, where)
 
     def to_dict(self) -> dict:
         """Plain-JSON form (tuples as lists)."""
