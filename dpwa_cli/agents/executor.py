@@ -40,7 +40,13 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, executor: str = "
     for key, value in _SINGLE_THREAD_ENV.items():
         os.environ.setdefault(key, value)
     if workers == 1 or len(jobs) <= 1:
-        return [fn(job) for job in jobs]
+        results = []
+        with Progress(disable=not progress, transient=True) as bar:
+            task = bar.add_task(label, total=len(jobs))
+            for job in jobs:
+                results.append(fn(job))
+                bar.advance(task)
+        return results
     results: list = [None] * len(jobs)
     ctx = mp.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool, \
