@@ -7,8 +7,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from dpwa_cli import json_files
 from dpwa_cli.atomic import write_text
-from dpwa_cli.errors import DpwaError
 
 
 def write(path: str | Path, metrics: Mapping[str, Any]) -> None:
@@ -18,13 +18,7 @@ def write(path: str | Path, metrics: Mapping[str, Any]) -> None:
 
 def read(path: str | Path) -> dict[str, Any]:
     """Read a metrics file; one-line error naming it when missing or corrupt."""
-    path = Path(path)
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DpwaError(f"{path}: metrics file not found") from None
-    except json.JSONDecodeError as exc:
-        raise DpwaError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    return json_files.read(path, "metrics file")
 
 
 def _round(value: Any) -> Any:

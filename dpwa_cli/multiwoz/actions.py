@@ -10,7 +10,6 @@ comparing atom *sets* (the reference compared ordered slot lists).
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dpwa_cli import json_files
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.db import booking_ref
 from dpwa_cli.multiwoz.ontology import (
@@ -149,10 +149,7 @@ def counts_from_da_slot_cnt(path: Path, merge: str = "max") -> Counter:
     if merge not in ("max", "sum"):
         raise DpwaError(f"vocab.merge: expected 'max' or 'sum', got {merge!r}")
     path = Path(path)
-    try:
-        raw = json.loads(path.read_text())
-    except (OSError, ValueError) as e:
-        raise DpwaError(f"{path}: expected a JSON object of act counts ({e})") from None
+    raw = json_files.read(path, "act count file")
     if not isinstance(raw, dict):
         raise DpwaError(f"{path}: expected a JSON object of act counts")
     counts: Counter = Counter()
@@ -404,12 +401,7 @@ def _factored_table(entries: tuple[Atoms, ...]) -> tuple[tuple[str, ...], np.nda
 
 def load_vocab(path: Path) -> ActionVocab:
     """Read a vocabulary artifact; DpwaError names the file if it is missing or malformed."""
-    path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except (OSError, ValueError) as e:
-        raise DpwaError(f"{path}: expected a vocabulary JSON file ({e})") from None
-    return ActionVocab.from_json(d, source=str(path))
+    return ActionVocab.from_json(json_files.read(path, "vocabulary file"), source=str(path))
 
 
 # --------------------------------------------------------------------------- decoding

@@ -20,11 +20,11 @@ synthetic taxi, row 0. :meth:`Database.taxi_record` derives a deterministic taxi
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
 
+from dpwa_cli import json_files
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.ontology import DOMAINS, DONTCARE, NOT_MENTIONED
 
@@ -168,12 +168,7 @@ class Database:
         taxi: dict = {}
         for domain in DOMAINS:
             path = Path(db_dir) / f"{domain}_db.json"
-            try:
-                data = json.loads(path.read_text(encoding="utf-8"))
-            except FileNotFoundError:
-                raise DpwaError(f"{path}: database file is missing") from None
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-                raise DpwaError(f"{path}: not a readable JSON file ({e})") from None
+            data = json_files.read(path, "database file")
             if domain == "taxi":
                 if not isinstance(data, dict):
                     raise DpwaError(f"{path}: expected a JSON object (taxi colours/types)")

@@ -27,6 +27,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dpwa_cli import json_files
 from dpwa_cli.atomic import write_text
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.ontology import BOOK_SLOTS, DOMAINS
@@ -332,14 +333,7 @@ def save_goal_model(model: GoalModel, path: Path) -> None:
 
 def load_goal_model(path: Path) -> GoalModel:
     """Read and validate a goal model written by :func:`save_goal_model`."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DpwaError(f"{path}: goal model file is missing") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise DpwaError(f"{path}: not a readable JSON file ({e})") from None
-    return GoalModel.from_json(data, str(path))
+    return GoalModel.from_json(json_files.read(path, "goal model file"), str(path))
 
 
 def _parse_domain_model(name: str, x: object, where: str) -> DomainModel:
