@@ -11,11 +11,14 @@ import numpy as np
 from dpwa_cli import metrics, params
 from dpwa_cli.agents import registry
 from dpwa_cli.agents.adversarial import pretrain_discriminator
-from dpwa_cli.agents.checkpoint import load_policy, save_discriminator, save_policy
+from dpwa_cli.agents.checkpoint import save_discriminator, save_policy
 from dpwa_cli.agents.evaluation import eval_goal_seeds, run_episodes
+from dpwa_cli.agents.networks import greedy_policy
 from dpwa_cli.agents.runs import human_data, make_env_fn
 from dpwa_cli.agents.supervised import SupervisedConfig, train_supervised
+from dpwa_cli.atomic import atomic_path
 from dpwa_cli.errors import exit_on_error
+from dpwa_cli.multiwoz.actions import load_vocab
 from stages.train import _build, config_for, inputs_for
 
 
@@ -25,28 +28,25 @@ def run(p: dict, out_dir: Path = Path("models/pretrain"),
     group = dict(params.get(p, "pretrain.policy", kind=dict))
     group["seed"] = params.get(p, "base.seed", kind=int)
     train, val = human_data(Path("data/vocab/train.parquet")), human_data(Path("data/vocab/val.parquet"))
-    from dpwa_cli.multiwoz.actions import load_vocab
-
     group["n_actions"] = len(load_vocab(Path("data/vocab/actions.json")))
     config = _build(SupervisedConfig, group, "pretrain.policy")
     state_dict, fit = train_supervised(train.states, train.actions, val.states, val.actions, config)
     # The warm start's success in simulation (the paper's is about 0.33).
     inputs = inputs_for(p, registry.pair_from_name("dqn-human"))
     n = params.get(p, "pretrain.eval_dialogues", kind=int)
-    policy_path = out_dir / "policy.pt"
-    save_policy(policy_path, state_dict, "supervised", 0, {})
-    policy, _ = load_policy(policy_path)
-    sim = run_episodes(policy, make_env_fn(inputs)(0), eval_goal_seeds(n))
+    sim = run_episodes(greedy_policy(state_dict), make_env_fn(inputs)(0), eval_goal_seeds(n))
     result = {"policy": {k: v for k, v in fit.items() if not isinstance(v, list | dict)},
               "policy_sim": {k: sim.get(k) for k in ("success", "complete", "turns", "return")}}
-    save_policy(policy_path, state_dict, "supervised", 0, result["policy_sim"])
-    for kind in ("gail", "airl"):
-        ppo_config = config_for(p, registry.pair_from_name(f"{kind}-adv"))
-        disc, disc_metrics = pretrain_discriminator(kind, train, state_dict, ppo_config,
-                                                    params.get(p, "base.seed", kind=int))
-        save_discriminator(out_dir / f"{kind}.pt", kind, disc, disc_metrics)
-        result[kind] = {k: float(v) for k, v in disc_metrics.items()
-                        if isinstance(v, int | float | np.floating)}
+    with atomic_path(out_dir) as tmp:  # all three files, or none
+        tmp.mkdir()
+        save_policy(tmp / "policy.pt", state_dict, "supervised", 0, result["policy_sim"])
+        for kind in ("gail", "airl"):
+            ppo_config = config_for(p, registry.pair_from_name(f"{kind}-adv"))
+            disc, disc_metrics = pretrain_discriminator(kind, train, state_dict, ppo_config,
+                                                        params.get(p, "base.seed", kind=int))
+            save_discriminator(tmp / f"{kind}.pt", kind, disc, disc_metrics)
+            result[kind] = {k: float(v) for k, v in disc_metrics.items()
+                            if isinstance(v, int | float | np.floating)}
     metrics.write(metrics_path, result)
     return result
 

@@ -33,6 +33,10 @@ RESUME_FORMAT = "dpwa-resume-v1"
 DISCRIMINATOR_FORMAT = "dpwa-discriminator-v1"
 
 
+class StaleResume(DpwaError):
+    """A resume checkpoint saved with other settings than the run asking to resume from it."""
+
+
 class RunFiles:
     """The file names of one training run (one agent, reward and seed)."""
 
@@ -98,7 +102,7 @@ def load_resume(files: RunFiles, config, extra: Mapping) -> dict | None:
     wanted = {"config": asdict(config), **extra}
     if saved != wanted:
         diff = sorted(k for k in wanted if saved.get(k) != wanted[k])
-        raise DpwaError(f"{files.resume}: saved with different settings ({', '.join(diff)}); "
+        raise StaleResume(f"{files.resume}: saved with different settings ({', '.join(diff)}); "
                         "delete it or train without resume")
     return payload
 

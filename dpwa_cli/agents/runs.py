@@ -17,6 +17,7 @@ from dpwa_cli.agents.buffers import HumanData
 from dpwa_cli.agents.checkpoint import (
     RESUME_FORMAT,
     RunFiles,
+    StaleResume,
     load_checkpoint,
     load_discriminator,
     load_policy,
@@ -139,9 +140,8 @@ def train_seed(job: SeedJob) -> dict:
 
     try:
         return run(job.resume)
-    except DpwaError as exc:
-        if "saved with different settings" not in str(exc):
-            raise
+    except StaleResume:
+        pass
     shutil.rmtree(job.out_dir, ignore_errors=True)
     return run(False)
 
