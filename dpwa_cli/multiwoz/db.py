@@ -11,7 +11,10 @@ Constraint semantics (the contract, fixing the reference's route bug):
   non-string there, e.g. hotel ``price`` dicts) passes that constraint, as in the reference;
 * ``leaveAt``: record time >= constraint; ``arriveBy``: record time <= constraint (HH:MM);
   an unparsable constraint time is ignored;
-* everything else: case-insensitive exact match after strip; departure/destination honoured.
+* everything else: case-insensitive exact match after strip; departure/destination honoured,
+  unless the DB is built with ``honour_routes=False``: the paper's own query (its ConvLab-1
+  fork, REFERENCE §1.4) ignores train departure/destination, and the ``paper`` world
+  reproduces that everywhere a DB is asked (goal feasibility, state counts, decoder, evaluator).
 
 Taxi has no record list (``taxi_db.json`` holds colours, types and a phone pattern): it has one
 synthetic taxi, row 0. :meth:`Database.taxi_record` derives a deterministic taxi for any key.
@@ -112,8 +115,16 @@ class Database:
     """Indexed, read-only view of the seven MultiWOZ databases."""
 
     def __init__(self, tables: Mapping[str, list[dict]],
-                 taxi_spec: Mapping[str, object] | None = None) -> None:
-        """Index ``tables`` (domain -> list of records; taxi excluded) and the taxi spec."""
+                 taxi_spec: Mapping[str, object] | None = None, *,
+                 honour_routes: bool = True) -> None:
+        """Index ``tables`` (domain -> list of records; taxi excluded) and the taxi spec.
+
+        ``honour_routes=False`` makes train departure/destination constraints pass every row
+        (the paper's query); the slots' values stay listed by :meth:`values`.
+        """
+        self.honour_routes = honour_routes
+        self._tables = tables
+        self._taxi_spec = taxi_spec
         self._records: dict[str, tuple[Mapping[str, object], ...]] = {}
         self._index: dict[str, dict[str, _SlotIndex]] = {}
         self._all: dict[str, int] = {}
@@ -156,13 +167,22 @@ class Database:
             if slot in TIME_SLOTS:
                 times = [parse_time(r[slot]) if isinstance(r.get(slot), str) else None
                          for r in records]
-            index[slot] = _SlotIndex(exact, missing, all_rows, times)
             values[slot] = tuple(sorted(spelled.values()))
+            if (not self.honour_routes and domain == "train"
+                    and slot in ("departure", "destination")):
+                continue  # not indexed: constraints on it are ignored
+            index[slot] = _SlotIndex(exact, missing, all_rows, times)
         self._index[domain] = index
         self._values[domain] = values
 
+    def with_routes(self, honour_routes: bool) -> Database:
+        """This DB, or a copy indexed with the other route rule (same records)."""
+        if honour_routes == self.honour_routes:
+            return self
+        return Database(self._tables, self._taxi_spec, honour_routes=honour_routes)
+
     @classmethod
-    def load(cls, db_dir: Path) -> Database:
+    def load(cls, db_dir: Path, *, honour_routes: bool = True) -> Database:
         """Load and index ``<db_dir>/<domain>_db.json`` for the seven domains."""
         tables: dict[str, list[dict]] = {}
         taxi: dict = {}
@@ -177,7 +197,7 @@ class Database:
                 raise DpwaError(f"{path}: expected a JSON list of records")
             else:
                 tables[domain] = data
-        return cls(tables, taxi)
+        return cls(tables, taxi, honour_routes=honour_routes)
 
     # --- queries (inner loop) ---------------------------------------------------------------
 

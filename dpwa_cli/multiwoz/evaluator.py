@@ -57,6 +57,8 @@ REQUESTABLE: dict[str, frozenset[str]] = {
 INFORM_INTENTS: frozenset[str] = frozenset({"Inform", "Recommend", "OfferBook", "OfferBooked"})
 REF_INTENTS: frozenset[str] = frozenset({"Book", "Inform", "OfferBook", "OfferBooked"})
 
+EVALUATOR_RULES: tuple[str, ...] = ("dpwa", "paper", "convlab2")
+
 _REAL = {d.capitalize(): d for d in DOMAINS}
 _BOOKABLE = frozenset(BOOK_DOMAINS)
 # Act key -> (DA domain, intent, real lower-case domain or None); filled lazily, bounded.
@@ -77,9 +79,15 @@ def _parse_key(key: str) -> tuple[str, str, str | None]:
 class Evaluator:
     """Follows one dialogue's acts and scores it against the goal (see the module docstring)."""
 
-    def __init__(self, db) -> None:
-        """``db``: a :class:`dpwa_cli.multiwoz.db.Database` (booked refs are its row indices)."""
+    def __init__(self, db, rules: str = "dpwa") -> None:
+        """``db``: a :class:`dpwa_cli.multiwoz.db.Database` (booked refs are its row indices);
+        ``rules``: ``dpwa`` (the module docstring), ``paper`` or ``convlab2`` (each world's
+        evaluator: which acts credit a booking and what success needs)."""
+        if rules not in EVALUATOR_RULES:
+            raise DpwaError(f"evaluator rules: expected one of {', '.join(EVALUATOR_RULES)}, "
+                            f"got {rules!r}")
         self.db = db
+        self.rules = rules
         self.reset(Goal([], {}))
 
     def reset(self, goal: Goal) -> None:

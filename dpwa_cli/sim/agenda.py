@@ -69,6 +69,12 @@ class AgendaConfig:
     initiative: int = 4         # most same-diaact items popped into one user turn
     book_initiative: int = 10   # most booking-slot informs popped into one user turn
     dontcare_p: float = 0.5     # chance of "dontcare" for a requested slot the goal lacks
+    # World switches (dpwa_cli.sim.world): the defaults are dpwa's own user.
+    time_aware: bool = True     # arriveBy/leaveAt compared as times (False: the paper's plain !=)
+    choice_any: bool = False    # ConvLab-2: Inform(Choice=any) after a multi-choice offer
+    notbook: bool = False       # ConvLab-2: Inform(NotBook=none) after an unwanted booking offer
+    same_ref_p: float = 0.0     # ConvLab-2: chance a repeated value is said as "the same ..."
+    paper_compat: bool = False  # the paper's user quirks that change what a policy experiences
 
 
 class _DomainGoal:
