@@ -125,6 +125,7 @@ class Database:
         self.honour_routes = honour_routes
         self._tables = tables
         self._taxi_spec = taxi_spec
+        self._other: Database | None = None  # the other route rule's copy, built on demand
         self._records: dict[str, tuple[Mapping[str, object], ...]] = {}
         self._index: dict[str, dict[str, _SlotIndex]] = {}
         self._all: dict[str, int] = {}
@@ -179,7 +180,12 @@ class Database:
         """This DB, or a copy indexed with the other route rule (same records)."""
         if honour_routes == self.honour_routes:
             return self
-        return Database(self._tables, self._taxi_spec, honour_routes=honour_routes)
+        other = self._other
+        if other is None:
+            other = self._other = Database(self._tables, self._taxi_spec,
+                                           honour_routes=honour_routes)
+            other._other = self
+        return other
 
     @classmethod
     def load(cls, db_dir: Path, *, honour_routes: bool = True) -> Database:

@@ -38,6 +38,7 @@ from dpwa_cli.multiwoz.goals import Goal, GoalModel, sample_goal
 from dpwa_cli.multiwoz.ontology import GENERAL_INTENTS, SYS_DA, SYS_INTENTS
 from dpwa_cli.multiwoz.state import STATE_DIM, active_indices
 from dpwa_cli.sim.agenda import AgendaConfig, AgendaUser
+from dpwa_cli.sim.world import World
 
 SUCCESS_CRITERIA: tuple[str, ...] = ("success", "complete")
 
@@ -63,6 +64,18 @@ class SessionConfig:
     max_turn: int = 40          # T: user + system turns; the cap is max_turn // 2 system actions
     record: bool = False        # keep the dialogue log (acts per turn, beliefs on system turns)
     agenda: AgendaConfig | None = None  # user settings; None: AgendaConfig(max_turn=max_turn)
+    world: World | None = None  # None: dpwa's own rules; else that world's DB rule, user, evaluator
+
+    def agenda_config(self) -> AgendaConfig:
+        """The user's settings: ``agenda`` if given, else the world's (or dpwa's) user."""
+        if self.agenda is not None:
+            return self.agenda
+        w = self.world
+        if w is None:
+            return AgendaConfig(max_turn=self.max_turn)
+        return AgendaConfig(max_turn=self.max_turn, time_aware=w.time_aware,
+                            choice_any=w.choice_any, notbook=w.notbook,
+                            same_ref_p=w.same_ref_p, paper_compat=w.name == "paper")
 
     @property
     def max_system_actions(self) -> int:
@@ -162,12 +175,17 @@ class DialogueSession:
         normalizer: ValueNormalizer | None = None,
         obs: np.ndarray | None = None,
     ) -> None:
+        self.config = config = config or SessionConfig()
+        world = config.world
+        if world is not None and db.honour_routes != world.honour_routes:
+            db = db.with_routes(world.honour_routes)
+            if decoder is not None:
+                decoder = ActionDecoder(decoder.vocab, db)
         self.db = db
         self.vocab = vocab
         if decoder is None and vocab is not None:
             decoder = ActionDecoder(vocab, db)
         self.decoder = decoder
-        self.config = config or SessionConfig()
         if isinstance(goals, GoalModel):
             self._model: GoalModel | None = goals
             self._goals: tuple[Goal, ...] = ()
@@ -177,9 +195,8 @@ class DialogueSession:
             if not self._goals:
                 raise DpwaError("goals: expected a goal model or at least one goal")
         self.dst = RuleDST(normalizer or ValueNormalizer.from_database(db), db)
-        agenda = self.config.agenda or AgendaConfig(max_turn=self.config.max_turn)
-        self.user = AgendaUser(db, agenda)
-        self.evaluator = Evaluator(db)
+        self.user = AgendaUser(db, config.agenda_config())
+        self.evaluator = Evaluator(db, world.evaluator if world is not None else "dpwa")
         self.obs = obs if obs is not None else np.zeros(STATE_DIM, dtype=np.uint8)
         # Vocabulary entries some component would not understand decode to the empty act.
         self._entry_ok: tuple[bool, ...] = (
