@@ -25,7 +25,7 @@ episode the :class:`~dpwa_cli.sim.session.EpisodeMetrics` fields.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +50,7 @@ from dpwa_cli.sim.session import (
     SessionConfig,
     format_dialogue,
 )
+from dpwa_cli.sim.world import World, get_world
 
 DEFAULT_DB_DIR = "data/raw/multiwoz/db"
 DEFAULT_VOCAB = "data/vocab/actions.json"
@@ -66,6 +67,7 @@ class SimResources:
     decoder: ActionDecoder
     normalizer: ValueNormalizer
     goals: GoalSource
+    world: World | None = None  # None: dpwa's own rules (see dpwa_cli.sim.world)
 
     def __deepcopy__(self, memo: dict) -> SimResources:
         # Read-only and shared by design (gymnasium deep-copies make() kwargs); the DB's
@@ -75,22 +77,33 @@ class SimResources:
     @classmethod
     def build(cls, db: Database, vocab: ActionVocab, goals: GoalSource,
               decoder: ActionDecoder | None = None,
-              normalizer: ValueNormalizer | None = None) -> SimResources:
-        """From in-memory objects (the decoder and normaliser are built when omitted)."""
+              normalizer: ValueNormalizer | None = None,
+              world: World | str | None = None) -> SimResources:
+        """From in-memory objects (the decoder and normaliser are built when omitted). With a
+        ``world`` (a World or its name), the DB is that world's route rule."""
+        if isinstance(world, str):
+            world = get_world(world)
+        if world is not None and db.honour_routes != world.honour_routes:
+            db = db.with_routes(world.honour_routes)
+            decoder = None
         if not isinstance(goals, GoalModel):
             goals = tuple(goals)
             if not goals:
                 raise DpwaError("goals: expected a goal model or at least one goal")
         return cls(db, vocab, decoder or ActionDecoder(vocab, db),
-                   normalizer or ValueNormalizer.from_database(db), goals)
+                   normalizer or ValueNormalizer.from_database(db), goals, world)
 
     @classmethod
     def load(cls, db_dir: str | Path = DEFAULT_DB_DIR, vocab_path: str | Path = DEFAULT_VOCAB,
              goal_model_path: str | Path | None = DEFAULT_GOAL_MODEL,
-             goal_split: str | Path | None = None) -> SimResources:
+             goal_split: str | Path | None = None,
+             world: World | str | None = None) -> SimResources:
         """From the pipeline artifacts. ``goal_split`` (a ConvLab split file) replaces the goal
-        model by that split's verbatim goals (sorted dialogue ids)."""
-        db = Database.load(Path(db_dir))
+        model by that split's verbatim goals (sorted dialogue ids); ``world`` as in :meth:`build`."""
+        if isinstance(world, str):
+            world = get_world(world)
+        db = Database.load(Path(db_dir),
+                           honour_routes=world.honour_routes if world is not None else True)
         vocab = load_vocab(Path(vocab_path))
         if goal_split is not None:
             goals: GoalSource = goals_from_split(load_split(Path(goal_split)))
@@ -98,11 +111,16 @@ class SimResources:
             goals = load_goal_model(goal_model_path)
         else:
             raise DpwaError("env: expected goal_model_path or goal_split")
-        return cls.build(db, vocab, goals)
+        return cls.build(db, vocab, goals, world=world)
 
     def session(self, config: SessionConfig | None = None,
                 obs: np.ndarray | None = None) -> DialogueSession:
-        """A new session over these resources (``obs``: the buffer it encodes into)."""
+        """A new session over these resources (``obs``: the buffer it encodes into); it plays in
+        the resources' world unless ``config`` names one."""
+        if self.world is not None:
+            config = config or SessionConfig()
+            if config.world is None:
+                config = replace(config, world=self.world)
         return DialogueSession(self.db, self.vocab, self.decoder, self.goals, config,
                                normalizer=self.normalizer, obs=obs)
 
@@ -135,11 +153,16 @@ class MultiWozEnv(gym.Env[np.ndarray, int]):
         record: bool = False,
         render_mode: str | None = None,
         resources: SimResources | None = None,
+        world: str | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise DpwaError(f"render_mode: expected None or 'ansi', got {render_mode!r}")
         if resources is None:
-            resources = SimResources.load(db_dir, vocab_path, goal_model_path, goal_split)
+            resources = SimResources.load(db_dir, vocab_path, goal_model_path, goal_split,
+                                          world=world)
+        elif world is not None:
+            resources = SimResources.build(resources.db, resources.vocab, resources.goals,
+                                           world=world)
         self.resources = resources
         self.success_criterion = check_criterion(success_criterion)
         self.max_turn = int(max_turn)
