@@ -50,6 +50,7 @@ stages:
     params:
       - data.split_map
       - data.split_maps
+      - train.world
     outs:
       - data/processed
     metrics:
@@ -159,7 +160,7 @@ stages:
         - dpwa_cli/sim
         - dpwa_cli/multiwoz
         - data/vocab
-        - data/goals/goal_model.json
+        - data/goals
         - data/raw/multiwoz
         - models/reward/gan-vae-full/model.pt
         - ${item.needs}
@@ -169,6 +170,7 @@ stages:
         - train
         - ${item.group}
         - ${item.variant}
+        - goals.model
       outs:
         - models/policy/${key}:
             persist: true
@@ -183,11 +185,14 @@ stages:
         - stages/evaluate.py
         - dpwa_cli/agents/runs.py
         - models/policy/${key}
+        - data/goals
       params:
         - base.profile
         - data.split_map
         - train.seeds
         - train.frames
+        - train.world
+        - goals.model
         - evaluate
       metrics:
         - metrics/eval/${key}.json
@@ -201,11 +206,13 @@ stages:
         - dpwa_cli/sim
         - dpwa_cli/multiwoz
         - data/vocab
-        - data/goals/goal_model.json
+        - data/goals
         - models/pretrain
       params:
         - base.profile
         - data.split_map
+        - train.world
+        - goals.model
         - evaluate
       metrics:
         - metrics/eval/${item}.json

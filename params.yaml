@@ -59,7 +59,11 @@ pretrain:                   # supervised warm start (PPO family) + GAIL/AIRL dis
     max_grad_norm: 5.0
   eval_dialogues: 100
 
+goals:
+  model: world              # world (each world's own: paper -> convlab1, convlab2 -> convlab2) | convlab1 | convlab2 | corpus
+
 train:                      # budget and fan-out shared by every agent x reward pair
+  world: paper              # the simulated world pairs train in: paper (the paper's ConvLab-1 code) | convlab2
   seeds: 8                  # a count (seeds 0..n-1) or a list
   frames: 500000            # environment frames (system turns) per seed
   eval_every: 5000          # frames between learning-curve evaluations (best checkpoint kept)
@@ -74,6 +78,7 @@ transfer:                   # paper §5.3: transfer-* pairs train and evaluate o
 
 evaluate:
   dialogues: 1000           # fresh simulated dialogues per seed (goals unseen in training)
+  worlds: [paper, convlab2] # every policy is scored in each (train.world first)
 
 dqn:                        # DQN / WDQN / WDQN-keep (ConvLab rule_dqn settings)
   hidden: 100

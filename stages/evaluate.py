@@ -21,7 +21,8 @@ from dpwa_cli.agents.runs import (
     summarise,
 )
 from dpwa_cli.errors import DpwaError, exit_on_error
-from stages.train import jobs_for, seeds_from
+from dpwa_cli.sim.world import get_world
+from stages.train import inputs_for, jobs_for, seeds_from
 
 BASELINES = ("rule", "random", "supervised-warmup")
 
@@ -33,33 +34,64 @@ def context(p: dict) -> dict:
             "split_map": params.get(p, "data.split_map", kind=str)}
 
 
+def eval_worlds(p: dict) -> list[str]:
+    """The worlds every policy is scored in: ``train.world`` first, then ``evaluate.worlds``."""
+    home = params.get(p, "train.world", default="paper", kind=str)
+    get_world(home, "train.world")
+    others = params.get(p, "evaluate.worlds", default=[home], kind=list)
+    for i, w in enumerate(others):
+        get_world(w, f"evaluate.worlds[{i}]")
+    return [home] + [w for w in others if w != home]
+
+
+def _with_worlds(home: dict, by_world: dict[str, dict]) -> dict:
+    """The home world's numbers at the top level (what tables compare with the paper), every
+    world's under ``worlds``."""
+    return {**home, "worlds": by_world}
+
+
 def evaluate_pair(p: dict, pair: str, seeds: list[int] | None = None,
                   workers: int | None = None, progress: bool = True) -> dict:
-    """Mean ± std over seeds of the best checkpoints of ``pair``."""
-    spec, _ = parse_pair(pair)
+    """Mean ± std over seeds of the best checkpoints of ``pair``, in every evaluation world."""
+    spec, transfer = parse_pair(pair)
     ctx = context(p)
     eval_seeds = final_eval_seeds(ctx["dialogues"])
-    jobs = [replace(j, eval_seeds=eval_seeds) for j in jobs_for(p, pair, seeds or seeds_from(p))]
-    results = run_jobs(evaluate_seed, jobs, executor="local",
-                       workers=workers or params.get(p, "train.workers", kind=int),
-                       progress=progress, label=f"evaluate {pair}")
-    per_seed = {str(j.seed): r for j, r in zip(jobs, results, strict=True)}
-    mean, std = summarise(per_seed)
-    return {"pair": pair, "agent": spec.agent, "reward": spec.reward,
-            "frames": params.get(p, "train.frames", kind=int), "seeds": [j.seed for j in jobs],
-            **ctx, "per_seed": per_seed, "mean": mean, "std": std}
+    base = jobs_for(p, pair, seeds or seeds_from(p))
+    by_world: dict[str, dict] = {}
+    for world in eval_worlds(p):
+        inputs = inputs_for(p, spec, transfer=transfer, world=world)
+        jobs = [replace(j, eval_seeds=eval_seeds, inputs=inputs) for j in base]
+        results = run_jobs(evaluate_seed, jobs, executor="local",
+                           workers=workers or params.get(p, "train.workers", kind=int),
+                           progress=progress, label=f"evaluate {pair} ({world})")
+        per_seed = {str(j.seed): r for j, r in zip(jobs, results, strict=True)}
+        mean, std = summarise(per_seed)
+        by_world[world] = {"per_seed": per_seed, "mean": mean, "std": std}
+    home = next(iter(by_world))
+    return _with_worlds({"pair": pair, "agent": spec.agent, "reward": spec.reward,
+                         "frames": params.get(p, "train.frames", kind=int),
+                         "seeds": [j.seed for j in base], **ctx, "world": home,
+                         **by_world[home]}, by_world)
 
 
 def evaluate_baseline(p: dict, name: str) -> dict:
     """The rule policy, the uniform random policy, or the supervised warm start (PPO's start)."""
+    if name not in BASELINES:
+        raise DpwaError(f"--baseline {name!r}: expected one of {', '.join(BASELINES)}")
+    ctx = context(p)
+    by_world = {w: _baseline_in(p, name, w, final_eval_seeds(ctx["dialogues"]))
+                for w in eval_worlds(p)}
+    home = next(iter(by_world))
+    return _with_worlds({"pair": name, "agent": name, "reward": None, "frames": 0,
+                         "seeds": [0], **ctx, "world": home, **by_world[home]}, by_world)
+
+
+def _baseline_in(p: dict, name: str, world: str, eval_seeds: tuple[int, ...]) -> dict:
     from dpwa_cli.agents.checkpoint import load_policy
     from dpwa_cli.agents.evaluation import run_episodes
     from dpwa_cli.sim.session import aggregate, derive_seed, random_policy, rule_policy, run_episode
-    from stages.train import inputs_for
 
-    ctx = context(p)
-    eval_seeds = final_eval_seeds(ctx["dialogues"])
-    inputs = inputs_for(p, registry.pair_from_name("dqn-human"))
+    inputs = inputs_for(p, registry.pair_from_name("dqn-human"), world=world)
     if name == "supervised-warmup":
         path = Path("models/pretrain/policy.pt")
         if not path.exists():
@@ -69,7 +101,8 @@ def evaluate_baseline(p: dict, name: str) -> dict:
     elif name in ("rule", "random"):
         from dpwa_cli.sim.env import SimResources
 
-        res = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model)
+        res = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model,
+                                world=inputs.world)
         session = res.session()
         rule = rule_policy(res.db) if name == "rule" else None
         episodes = [run_episode(session, s, rule or random_policy(derive_seed(s, "policy"),
@@ -80,8 +113,7 @@ def evaluate_baseline(p: dict, name: str) -> dict:
         raise DpwaError(f"--baseline {name!r}: expected one of {', '.join(BASELINES)}")
     keys = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions")
     values = {k: result.get(k) for k in keys}
-    return {"pair": name, "agent": name, "reward": None, "frames": 0, "seeds": [0], **ctx,
-            "per_seed": {"0": values}, "mean": values, "std": dict.fromkeys(keys, 0.0)}
+    return {"per_seed": {"0": values}, "mean": values, "std": dict.fromkeys(keys, 0.0)}
 
 
 @exit_on_error

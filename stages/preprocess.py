@@ -17,6 +17,7 @@ from dpwa_cli.errors import exit_on_error
 from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
 from dpwa_cli.multiwoz.replay import replay_split
+from dpwa_cli.sim.world import get_world
 
 SPLITS = ("train", "val", "test")
 DATASET_VERSION = "multiwoz-2.0/convlab-act"
@@ -30,7 +31,9 @@ def split_map(p: dict) -> dict[str, str]:
 def run(p: dict, raw_dir: Path, out_dir: Path, metrics_path: Path, progress: bool = True) -> dict:
     """Build the three tables and the data metrics; returns the metrics."""
     mapping = split_map(p)
-    db = Database.load(raw_dir / "db")
+    # The human states see the DB the way the training world does (the paper's ignores routes).
+    world = get_world(params.get(p, "train.world", default="paper", kind=str), "train.world")
+    db = Database.load(raw_dir / "db", honour_routes=world.honour_routes)
     dst = RuleDST(ValueNormalizer.from_database(db))
     loaded = {split: load_split(raw_dir / mapping[split]) for split in SPLITS}
     result: dict = {"split_map": params.get(p, "data.split_map")}

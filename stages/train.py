@@ -18,6 +18,7 @@ from dpwa_cli.agents.ppo import PPOConfig
 from dpwa_cli.agents.runs import RunInputs, SeedJob, parse_pair, train_seed
 from dpwa_cli.configs import from_mapping
 from dpwa_cli.errors import DpwaError, exit_on_error
+from dpwa_cli.sim.world import get_world, goal_model_name
 
 #: learned reward name -> reward model directory under models/reward
 REWARD_MODELS = {
@@ -53,9 +54,17 @@ def config_for(p: dict, spec: registry.PairSpec) -> DQNConfig | PPOConfig:
     return replace(config, **budget)
 
 
+def world_inputs(p: dict, world: str, root: Path = Path(".")) -> dict:
+    """The world a run plays in and the goal model it samples from (``goals.model``)."""
+    w = get_world(world, "train.world")
+    name = goal_model_name(w, params.get(p, "goals.model", default="world", kind=str))
+    return {"world": w.name, "goal_model": root / "data/goals" / f"{name}.json"}
+
+
 def inputs_for(p: dict, spec: registry.PairSpec, root: Path = Path("."),
-               transfer: bool = False) -> RunInputs:
-    """Artifact paths of a pair (reward model, warm start, discriminator, reward monitor)."""
+               transfer: bool = False, world: str | None = None) -> RunInputs:
+    """Artifact paths of a pair (reward model, warm start, discriminator, reward monitor) and
+    its world (``world``, default ``train.world``)."""
     reward = None
     if spec.reward_model:
         reward = root / "models/reward" / REWARD_MODELS[spec.reward_model] / "model.pt"
@@ -70,7 +79,8 @@ def inputs_for(p: dict, spec: registry.PairSpec, root: Path = Path("."),
     return RunInputs(
         db_dir=root / "data/raw/multiwoz/db",
         vocab=root / "data/vocab/actions.json",
-        goal_model=root / "data/goals/goal_model.json",
+        **world_inputs(p, world or params.get(p, "train.world", default="paper", kind=str),
+                       root),
         train_table=root / "data/vocab/train.parquet",
         reward_model=reward,
         monitor_model=monitor,

@@ -50,6 +50,7 @@ class RunInputs:
     discriminator: Path | None = None  # GAIL/AIRL: the pre-trained discriminator
     success_criterion: str = "success"
     goal_domains: tuple[str, ...] = ()  # train and evaluate only on goals of these domains
+    world: str | None = None  # the simulated world (dpwa_cli.sim.world); None: dpwa's own rules
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,8 @@ def make_env_fn(inputs: RunInputs) -> EnvFn:
     """A factory of fresh envs over resources loaded once (optionally with the reward monitor)."""
     from dpwa_cli.sim.env import MultiWozEnv, SimResources
 
-    resources = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model)
+    resources = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model,
+                                  world=inputs.world)
     if inputs.goal_domains:
         from dataclasses import replace
 

@@ -26,6 +26,8 @@ from dpwa_cli.errors import DpwaError
 
 WORLD_NAMES: tuple[str, ...] = ("paper", "convlab2")
 GOAL_MODEL_NAMES: tuple[str, ...] = ("convlab1", "convlab2", "corpus")
+#: values of the goals.model param: a goal model name, or "world" (each world's own)
+GOAL_MODEL_CHOICES: tuple[str, ...] = ("world", *GOAL_MODEL_NAMES)
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,14 @@ def get_world(name: object, key: str = "sim.world") -> World:
 
 def check_goal_model_name(name: object, key: str = "goals.model") -> str:
     """``name`` if it is a known goal model; DpwaError naming ``key`` otherwise."""
-    if not isinstance(name, str) or name not in GOAL_MODEL_NAMES:
-        raise DpwaError(f"{key}: expected one of {', '.join(GOAL_MODEL_NAMES)}, got {name!r}")
+    if not isinstance(name, str) or name not in GOAL_MODEL_CHOICES:
+        raise DpwaError(f"{key}: expected one of {', '.join(GOAL_MODEL_CHOICES)}, got {name!r}")
     return name
+
+
+def goal_model_name(world: World | None, override: str = "world") -> str:
+    """The goal model a world samples from: ``override`` unless it is ``"world"`` (then the
+    world's own model; dpwa's own rules, ``world=None``, use the corpus estimate)."""
+    if override != "world":
+        return check_goal_model_name(override)
+    return world.goal_model if world is not None else "corpus"
