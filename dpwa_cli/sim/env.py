@@ -1,6 +1,8 @@
 """The MultiWOZ dialogue environment, ``gymnasium.make("dpwa/MultiWOZ-v0")`` (DESIGN §3).
 
-Observation: the 392-bit state (``MultiBinary(392)``, uint8) after the user's last act. Action:
+Observation: the 392-bit state after the user's last act, a uint8 array in a
+:class:`StateSpace` (a ``MultiBinary(392)`` declaring dtype uint8, so checkers such as SB3's
+``check_env`` find observations of the space's dtype). Action:
 an index into the action vocabulary (``Discrete(len(vocab))``, 300 by default), decoded into a
 concrete system act by :class:`~dpwa_cli.multiwoz.actions.ActionDecoder`.
 
@@ -20,7 +22,8 @@ Seeding: ``reset(seed=s)`` seeds ``self.np_random`` and plays episode ``s`` (the
 seed plays the episode seed drawn from ``self.np_random``. ``options={"episode_seed": k}``
 plays episode ``k`` without reseeding. An env never seeded starts as if seeded with 0 (no OS
 entropy: runs are reproducible by default). ``info`` at reset has ``episode_seed``; at the end of an
-episode the :class:`~dpwa_cli.sim.session.EpisodeMetrics` fields.
+episode the :class:`~dpwa_cli.sim.session.EpisodeMetrics` fields and ``is_success`` (the outcome the
+final reward paid for, by ``success_criterion``; the key SB3 and other toolkits log).
 """
 
 from __future__ import annotations
@@ -125,6 +128,15 @@ class SimResources:
                                normalizer=self.normalizer, obs=obs)
 
 
+class StateSpace(spaces.MultiBinary):
+    """``MultiBinary(n)`` with uint8 elements: the dtype the simulator, tables and learners use
+    (gymnasium's MultiBinary says int8), declared so the space and the observations agree."""
+
+    def __init__(self, n: int, seed: int | np.random.Generator | None = None) -> None:
+        super().__init__(n, seed)
+        self.dtype = np.dtype(np.uint8)
+
+
 def check_criterion(success_criterion: str) -> str:
     if success_criterion not in SUCCESS_CRITERIA:
         raise DpwaError(f"success_criterion: expected one of {', '.join(SUCCESS_CRITERIA)}, "
@@ -170,7 +182,7 @@ class MultiWozEnv(gym.Env[np.ndarray, int]):
         self.render_mode = render_mode
         self.reward_fn = HumanReward(max_turn=self.max_turn)
         self.session = resources.session(SessionConfig(max_turn=self.max_turn, record=record))
-        self.observation_space = spaces.MultiBinary(STATE_DIM)
+        self.observation_space = StateSpace(STATE_DIM)
         self.action_space = spaces.Discrete(len(resources.vocab))
         self._n_actions = len(resources.vocab)
 
@@ -207,6 +219,7 @@ class MultiWozEnv(gym.Env[np.ndarray, int]):
         truncated = m.capped and self.cap_truncates
         info = m.as_dict()
         info["episode_seed"] = session.seed
+        info["is_success"] = bool(won)
         return session.obs.copy(), float(self.reward_fn.final(won)), not truncated, truncated, info
 
     def render(self) -> str | None:
