@@ -132,7 +132,7 @@ class StateSpace(spaces.MultiBinary):
     """``MultiBinary(n)`` with uint8 elements: the dtype the simulator, tables and learners use
     (gymnasium's MultiBinary says int8), declared so the space and the observations agree."""
 
-    def __init__(self, n: int, seed: int | np.random.Generator | None = None) -> None:
+    def __init__(self, n: int | tuple[int, ...], seed: int | np.random.Generator | None = None) -> None:
         super().__init__(n, seed)
         self.dtype = np.dtype(np.uint8)
 

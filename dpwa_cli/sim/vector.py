@@ -32,6 +32,7 @@ from dpwa_cli.sim.env import (
     DEFAULT_GOAL_MODEL,
     DEFAULT_VOCAB,
     SimResources,
+    StateSpace,
     check_criterion,
 )
 from dpwa_cli.sim.session import DialogueSession, EpisodeMetrics, SessionConfig, derive_seed
@@ -168,9 +169,9 @@ class VectorMultiWozEnv(VectorEnv):
         reward = HumanReward(max_turn=max_turn)
         self._step_reward = float(reward.step())
         self._win, self._lose = float(reward.final(True)), float(reward.final(False))
-        self.single_observation_space = spaces.MultiBinary(STATE_DIM)
+        self.single_observation_space = StateSpace(STATE_DIM)
         self.single_action_space = spaces.Discrete(len(resources.vocab))
-        self.observation_space = spaces.MultiBinary((num_envs, STATE_DIM))
+        self.observation_space = StateSpace((num_envs, STATE_DIM))
         self.action_space = spaces.MultiDiscrete(np.full(num_envs, len(resources.vocab)))
         self._rewards = np.zeros(num_envs, dtype=np.float64)
         self._terminated = np.zeros(num_envs, dtype=bool)
@@ -209,6 +210,7 @@ class VectorMultiWozEnv(VectorEnv):
                 term[f.slot] = True
             info = {k: (_NAN if v is None else v) for k, v in m.as_dict().items()}
             info["episode_seed"] = f.seed
+            info["is_success"] = bool(won)
             infos = self._add_info(
                 infos, {"final_obs": batch.final_obs[f.slot].copy(), "final_info": info}, f.slot)
         obs = batch.obs
