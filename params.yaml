@@ -14,7 +14,7 @@ data:
 vocab:
   size: 300                 # number of composite actions
   recipe: reference         # reference: 4 general + 136 single-slot + frequent composites; frequency
-  counts: train             # train: count the training split; da_slot_cnt: ConvLab's da_slot_cnt.json
+  counts: da_slot_cnt       # da_slot_cnt: ConvLab's counts over the 8,434 training dialogues (the paper's vocabulary) | train: count the training split
 
 autoencoder:                # VAE (gan-vae) and plain AE (gan-ae) state embeddings, paper §4.2
   hidden: 98
