@@ -19,6 +19,7 @@ reads one shape):
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import random
@@ -54,7 +55,13 @@ MAX_DOMAIN_DRAWS = 1000
 MAX_ADJUST = 100
 _HUB = "cambridge"  # the station every MultiWOZ train route starts or ends at
 
-MODEL_FORMAT = 1
+# Format 2 adds ``procedure`` and the ConvLab-2 slot-combination tables; format 1 is still read.
+MODEL_FORMAT = 2
+READABLE_FORMATS: frozenset[int] = frozenset({1, 2})
+# Sampling procedures (REFERENCE-CONVLAB §4.1 for convlab1; ConvLab-2's GoalGenerator defaults).
+PROCEDURES: tuple[str, ...] = ("convlab1", "convlab2")
+# Domains whose goals can be places a taxi goes between, in ConvLab-2's procedure.
+_CL2_PLACES: frozenset[str] = frozenset({"attraction", "hotel", "restaurant", "police", "hospital"})
 
 
 # --- goals ------------------------------------------------------------------------------------
@@ -210,8 +217,9 @@ class DomainModel:
     book_prob: float        # P(a goal books this domain); denominator = ALL dialogues (REFERENCE)
     fail_book_prob: float   # P(fail_book | book), measured (0.5 if the domain was never booked)
     fail_book_slot: dict[str, float]  # share of fail_books perturbing each slot (0.5/0.5 if none)
-    fail_info_rate: float   # measured P(fail_info); a statistic only: the sampler derives
-    #                         fail_info from DB infeasibility, as the reference does
+    fail_info_rate: float | None  # measured P(fail_info); a statistic only (the sampler
+    #                         derives fail_info from DB infeasibility, as the reference does);
+    #                         None where the source model does not record it (ConvLab models)
 
 
 @dataclass
@@ -224,6 +232,17 @@ class GoalModel:
     n_dialogues: int
     orderings: dict[tuple[str, ...], float]   # domain ordering -> probability (incl. the empty one)
     domains: dict[str, DomainModel]
+    # "convlab1": the paper's procedure (REFERENCE §4.1; dpwa's deviations with a route-honouring
+    # DB, see sample_goal); "convlab2": ConvLab-2's GoalGenerator with its default options.
+    procedure: str = "convlab1"
+    # ConvLab-2 tables: domain -> info|reqt -> sorted slot tuple -> #training goals with exactly
+    # those slots (slots_combination_dist), and domain -> info|reqt -> #slots -> #goals
+    # (slots_num_dist, kept as data: ConvLab-2's sampler reads only the combinations).
+    combinations: dict[str, dict[str, dict[tuple[str, ...], int]]] = field(default_factory=dict)
+    slots_num: dict[str, dict[str, dict[int, int]]] = field(default_factory=dict)
+    # convlab2: draw reqt slots as one training combination too (ConvLab-2's
+    # sample_reqt_from_trainset, off by default there), instead of independently.
+    reqt_from_combinations: bool = False
     # Sampling tables (values, cumulative weights), built once.
     _tables: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -236,6 +255,11 @@ class GoalModel:
                 for slot, dist in slots.items():
                     vals = sorted(dist)
                     self._tables[(d, kind, slot)] = (vals, _cumulative([dist[v] for v in vals]))
+        for d, kinds in self.combinations.items():
+            for kind, combos in kinds.items():
+                keys = sorted(combos)
+                self._tables[("combination", d, kind)] = (
+                    keys, _cumulative([float(combos[k]) for k in keys]))
 
     def draw(self, rng: random.Random, domain: str, kind: str, slot: str) -> str:
         """A value of ``domain``'s ``kind`` (info|book) slot from its empirical distribution."""
@@ -250,6 +274,18 @@ class GoalModel:
         """A JSON-serialisable dict with sorted keys and values."""
         return {
             "format": MODEL_FORMAT,
+            "procedure": self.procedure,
+            "reqt_from_combinations": self.reqt_from_combinations,
+            "combinations": {
+                d: {kind: [{"slots": list(k), "count": combos[k]} for k in sorted(combos)]
+                    for kind, combos in sorted(kinds.items())}
+                for d, kinds in sorted(self.combinations.items())
+            },
+            "slots_num": {
+                d: {kind: {str(n): c for n, c in sorted(nums.items())}
+                    for kind, nums in sorted(kinds.items())}
+                for d, kinds in sorted(self.slots_num.items())
+            },
             "n_dialogues": self.n_dialogues,
             "orderings": [
                 {"domains": list(k), "p": self.orderings[k]} for k in sorted(self.orderings)
@@ -278,11 +314,24 @@ class GoalModel:
         """Parse and validate :meth:`to_json` output; a problem names the offending key."""
         if not isinstance(d, dict):
             raise DpwaError(f"{where}: expected an object")
-        if d.get("format") != MODEL_FORMAT:
-            raise DpwaError(f"{where}.format: expected {MODEL_FORMAT}, got {d.get('format')!r}")
+        fmt = d.get("format")
+        if fmt not in READABLE_FORMATS or isinstance(fmt, bool):
+            raise DpwaError(f"{where}.format: expected one of {sorted(READABLE_FORMATS)}, "
+                            f"got {fmt!r}")
         n = d.get("n_dialogues")
-        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-            raise DpwaError(f"{where}.n_dialogues: expected a positive integer")
+        if not isinstance(n, int) or isinstance(n, bool) or n < (1 if fmt == 1 else 0):
+            raise DpwaError(f"{where}.n_dialogues: expected a non-negative integer "
+                            "(0: not recorded by the source model)")
+        procedure = d.get("procedure", "convlab1") if fmt >= 2 else "convlab1"
+        if procedure not in PROCEDURES:
+            raise DpwaError(f"{where}.procedure: expected one of {PROCEDURES}, got {procedure!r}")
+        reqt_combos = d.get("reqt_from_combinations", False) if fmt >= 2 else False
+        if not isinstance(reqt_combos, bool):
+            raise DpwaError(f"{where}.reqt_from_combinations: expected true or false")
+        combinations = _parse_combinations(d.get("combinations", {}) if fmt >= 2 else {},
+                                           f"{where}.combinations")
+        slots_num = _parse_slots_num(d.get("slots_num", {}) if fmt >= 2 else {},
+                                     f"{where}.slots_num")
         raw_domains = d.get("domains")
         if not isinstance(raw_domains, dict):
             raise DpwaError(f"{where}.domains: expected an object")
@@ -311,7 +360,25 @@ class GoalModel:
                             "expected 1")
         if not any(p > 0 for k, p in orderings.items() if k):
             raise DpwaError(f"{where}.orderings: expected a non-empty ordering with p > 0")
-        return cls(n, orderings, domains)
+        for name, kinds in combinations.items():
+            if name not in domains:
+                raise DpwaError(f"{where}.combinations.{name}: domain has no entry in "
+                                f"{where}.domains")
+            for combo in kinds.get("info", {}):
+                for slot in combo:
+                    if slot not in domains[name].values["info"]:
+                        raise DpwaError(f"{where}.combinations.{name}.info: slot {slot!r} has "
+                                        f"no value distribution in {where}.domains.{name}")
+        if procedure == "convlab2":
+            for name, dm in domains.items():
+                if dm.slot_prob["info"] and not combinations.get(name, {}).get("info"):
+                    raise DpwaError(f"{where}.combinations.{name}.info: missing (the convlab2 "
+                                    "procedure draws info slots as a combination)")
+                if reqt_combos and dm.slot_prob["reqt"] \
+                        and not combinations.get(name, {}).get("reqt"):
+                    raise DpwaError(f"{where}.combinations.{name}.reqt: missing "
+                                    "(reqt_from_combinations is true)")
+        return cls(n, orderings, domains, procedure, combinations, slots_num, reqt_combos)
 
 
 def only_domains(model: GoalModel, allowed: tuple[str, ...]) -> GoalModel:
@@ -323,7 +390,7 @@ def only_domains(model: GoalModel, allowed: tuple[str, ...]) -> GoalModel:
     total = sum(kept.values())
     if not total:
         raise DpwaError(f"goal model: no goal ordering uses only {', '.join(allowed)}")
-    return GoalModel(model.n_dialogues, {k: v / total for k, v in kept.items()}, model.domains)
+    return dataclasses.replace(model, orderings={k: v / total for k, v in kept.items()})
 
 
 def save_goal_model(model: GoalModel, path: Path) -> None:
@@ -340,8 +407,8 @@ def _parse_domain_model(name: str, x: object, where: str) -> DomainModel:
     if not isinstance(x, dict):
         raise DpwaError(f"{where}: expected an object")
     n = x.get("n_goals")
-    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-        raise DpwaError(f"{where}.n_goals: expected a positive integer")
+    if not isinstance(n, int) or isinstance(n, bool) or n < 0:
+        raise DpwaError(f"{where}.n_goals: expected a non-negative integer")
     sp = x.get("slot_prob")
     if not isinstance(sp, dict):
         raise DpwaError(f"{where}.slot_prob: expected an object")
@@ -391,8 +458,67 @@ def _parse_domain_model(name: str, x: object, where: str) -> DomainModel:
         book_prob=book_prob,
         fail_book_prob=_prob(x.get("fail_book_prob"), f"{where}.fail_book_prob"),
         fail_book_slot=fail_book_slot,
-        fail_info_rate=_prob(x.get("fail_info_rate"), f"{where}.fail_info_rate"),
+        fail_info_rate=(None if x.get("fail_info_rate", 0) is None
+                        else _prob(x.get("fail_info_rate"), f"{where}.fail_info_rate")),
     )
+
+
+def _count(c: object, where: str) -> int:
+    if not isinstance(c, int) or isinstance(c, bool) or c < 0:
+        raise DpwaError(f"{where}: expected a non-negative integer count, got {c!r}")
+    return c
+
+
+def _parse_combinations(x: object, where: str) -> dict[str, dict[str, dict[tuple[str, ...], int]]]:
+    """``{domain: {info|reqt: [{"slots": [...], "count": n}, ...]}}`` as written by to_json."""
+    if not isinstance(x, dict):
+        raise DpwaError(f"{where}: expected an object")
+    out: dict[str, dict[str, dict[tuple[str, ...], int]]] = {}
+    for name, kinds in x.items():
+        if name not in DOMAINS:
+            raise DpwaError(f"{where}.{name}: unknown domain")
+        if not isinstance(kinds, dict) or not set(kinds) <= {"info", "reqt"}:
+            raise DpwaError(f"{where}.{name}: expected an object with keys info/reqt")
+        out[name] = {}
+        for kind, rows in kinds.items():
+            w = f"{where}.{name}.{kind}"
+            if not isinstance(rows, list):
+                raise DpwaError(f"{w}: expected a list")
+            combos: dict[tuple[str, ...], int] = {}
+            for i, r in enumerate(rows):
+                if not isinstance(r, dict) or not isinstance(r.get("slots"), list) \
+                        or not all(isinstance(s, str) for s in r["slots"]):
+                    raise DpwaError(f"{w}[{i}]: expected {{'slots': [...], 'count': int}}")
+                key = tuple(sorted(r["slots"]))
+                if key in combos or len(set(key)) != len(key):
+                    raise DpwaError(f"{w}[{i}].slots: repeated slot or combination {list(key)}")
+                combos[key] = _count(r.get("count"), f"{w}[{i}].count")
+            if combos and not any(combos.values()):
+                raise DpwaError(f"{w}: expected a combination with count > 0")
+            out[name][kind] = combos
+    return out
+
+
+def _parse_slots_num(x: object, where: str) -> dict[str, dict[str, dict[int, int]]]:
+    if not isinstance(x, dict):
+        raise DpwaError(f"{where}: expected an object")
+    out: dict[str, dict[str, dict[int, int]]] = {}
+    for name, kinds in x.items():
+        if name not in DOMAINS:
+            raise DpwaError(f"{where}.{name}: unknown domain")
+        if not isinstance(kinds, dict):
+            raise DpwaError(f"{where}.{name}: expected an object")
+        out[name] = {}
+        for kind, nums in kinds.items():
+            if not isinstance(nums, dict):
+                raise DpwaError(f"{where}.{name}.{kind}: expected an object")
+            parsed = {}
+            for k, c in nums.items():
+                if not (isinstance(k, str) and k.isdigit()):
+                    raise DpwaError(f"{where}.{name}.{kind}.{k}: expected a slot count key")
+                parsed[int(k)] = _count(c, f"{where}.{name}.{kind}.{k}")
+            out[name][kind] = parsed
+    return out
 
 
 def _prob(p: object, where: str) -> float:
@@ -510,33 +636,60 @@ def sample_goal(model: GoalModel, db, seed: int) -> Goal:
     """Sample a feasible goal; a pure function of ``(model, db, seed)`` (REFERENCE §4.1).
 
     ``db`` is a :class:`dpwa_cli.multiwoz.db.Database`. Every domain except taxi (no records)
-    ends with ``db.count(domain, info) >= 1``. Deviations from the reference, forced by a DB that
-    honours train routes or by its latent bugs:
+    ends with ``db.count(domain, info) >= 1``. Three rule sets, picked by the model's
+    ``procedure`` and the DB's route rule (:func:`sampling_rules`):
+
+    **"paper"** (procedure convlab1, ``db.honour_routes`` False: the paper's world) follows the
+    paper's generator: taxi and train departure/destination are drawn independently from their
+    distributions and, if equal, one of them (chosen with P(departure)/(P(departure)+
+    P(destination))) is re-drawn once, so a few goals keep departure == destination, as in the
+    paper; an infeasible info may be repaired by changing any of its slots.
+
+    **"dpwa"** (procedure convlab1, a route-honouring DB) deviates from the reference where a DB
+    that honours train routes or the reference's latent bugs force it:
 
     * train departure/destination are always drawn together: departure from its distribution,
       destination from its distribution restricted to stations the DB reaches from that
       departure (a departure reaching none is redrawn);
     * infeasible train info is repaired by perturbing day/leaveAt/arriveBy only (the route is
       feasible by construction);
+    * a taxi destination equal to its departure is redrawn among the other destinations.
+
+    **"convlab2"** (procedure convlab2) follows ConvLab-2's GoalGenerator with its defaults:
+    info slots are one training combination (``combinations[d]["info"]``, weighted by count;
+    reqt too when ``reqt_from_combinations``), the train route is that of a uniformly drawn DB
+    train, hospital/police reqt slots are not deleted, taxi "places" also include police and
+    hospital and get no ``address`` reqt added, and (with ConvLab-2's model) no fail_book.
+
+    Common to all (the dpwa choices where the reference crashes or is ambiguous):
+
     * the hotel+train day rule: if the train becomes infeasible on the new day, its times are
       repaired the same way, else the day rule is dropped (the reference deletes the train
       domain, and crashes doing so);
     * restaurant day/people copied from the hotel booking also update the restaurant's
       fail_book where it had the old value (fail_book stays a one-slot perturbation); a
       fail_book equal to book is removed;
-    * fail_book perturbs one slot chosen with the measured ``fail_book_slot`` shares, by the
+    * fail_book perturbs one slot chosen with the model's ``fail_book_slot`` shares, by the
       reference's amounts: hotel stay +1 / day -1, restaurant time +1 h (mod 24) / day ±1.
 
     Kept from the reference: an empty info redraws the domain only when the model has info
     slots for it (police has none, so police goals have empty info; hospital goals therefore
-    always name a department); police reqt ``postcode`` and hospital reqt ``postcode``/
-    ``address`` are never drawn; a domain goal needs a reqt or a book.
+    always name a department); in convlab1, police reqt ``postcode`` and hospital reqt
+    ``postcode``/``address`` are never drawn; a domain goal needs a reqt or a book.
     """
     rng = random.Random(seed)
+    rules = sampling_rules(model, db)
     order = _sample_ordering(model, rng)
-    spec = {d: _sample_domain(model, d, db, rng) for d in order}
-    _adjust_across_domains(model, order, spec, db, rng)
+    spec = {d: _sample_domain(model, d, db, rng, rules) for d in order}
+    _adjust_across_domains(model, order, spec, db, rng, rules)
     return Goal(list(order), spec)
+
+
+def sampling_rules(model: GoalModel, db) -> str:
+    """Which rule set :func:`sample_goal` uses: "convlab2", "paper" or "dpwa" (see there)."""
+    if model.procedure == "convlab2":
+        return "convlab2"
+    return "dpwa" if getattr(db, "honour_routes", True) else "paper"
 
 
 def _sample_ordering(model: GoalModel, rng: random.Random) -> tuple[str, ...]:
@@ -547,17 +700,22 @@ def _sample_ordering(model: GoalModel, rng: random.Random) -> tuple[str, ...]:
             return order
 
 
-def _sample_domain(model: GoalModel, d: str, db, rng: random.Random) -> dict:
+def _sample_domain(model: GoalModel, d: str, db, rng: random.Random, rules: str) -> dict:
     dm = model.domains[d]
     info_p = dm.slot_prob["info"]
-    dropped = _DROPPED_REQT.get(d, frozenset())
+    dropped = frozenset() if rules == "convlab2" else _DROPPED_REQT.get(d, frozenset())
     for _ in range(MAX_DOMAIN_DRAWS):
         info: dict[str, str] = {}
-        for slot, p in info_p.items():
-            if d == "train" and slot in ("departure", "destination"):
-                continue  # drawn together below
-            if rng.random() < p:
-                info[slot] = model.draw(rng, d, "info", slot)
+        if rules == "convlab2":
+            if info_p:
+                for slot in _draw_combination(model, d, "info", rng):
+                    info[slot] = model.draw(rng, d, "info", slot)
+        else:
+            for slot, p in info_p.items():
+                if rules == "dpwa" and d == "train" and slot in ("departure", "destination"):
+                    continue  # drawn together below
+                if rng.random() < p:
+                    info[slot] = model.draw(rng, d, "info", slot)
         if d in _NAMED and "name" in info and len(info) > 1:
             if rng.random() < info_p["name"]:
                 info = {"name": info["name"]}
@@ -565,14 +723,22 @@ def _sample_domain(model: GoalModel, d: str, db, rng: random.Random) -> dict:
                 del info["name"]
         if d in ("taxi", "train"):
             _one_time(model, d, info, rng)
-            if d == "taxi" and not _taxi_endpoints(model, info, rng):
-                continue
-            if d == "train" and not _train_route(model, info, db, rng):
-                continue
+            if rules == "dpwa":
+                if d == "taxi" and not _taxi_endpoints(model, info, rng):
+                    continue
+                if d == "train" and not _train_route(model, info, db, rng):
+                    continue
+            elif d == "train" and rules == "convlab2":
+                _record_route(info, db, rng)
+            else:
+                _endpoints_once(model, d, info, rng)
         if not info and info_p:
             continue
-        reqt = [s for s, p in dm.slot_prob["reqt"].items()
-                if s not in info and s not in dropped and rng.random() < p]
+        if rules == "convlab2" and model.reqt_from_combinations:
+            reqt = _reqt_combination(model, d, info, rng)
+        else:
+            reqt = [s for s, p in dm.slot_prob["reqt"].items()
+                    if s not in info and s not in dropped and rng.random() < p]
         book: dict[str, str] = {}
         if rng.random() < dm.book_prob:
             for slot, p in dm.slot_prob["book"].items():
@@ -586,7 +752,7 @@ def _sample_domain(model: GoalModel, d: str, db, rng: random.Random) -> dict:
             fail_book = _perturb_booking(d, book, dm.fail_book_slot, rng)
         fail_info: dict[str, str] = {}
         if d != "taxi" and db.count(d, info) == 0:
-            adjusted = _adjust_info(model, d, info, db, rng)
+            adjusted = _adjust_info(model, d, info, db, rng, route_fixed=rules == "dpwa")
             if adjusted is None:
                 continue
             if d != "train":
@@ -597,6 +763,52 @@ def _sample_domain(model: GoalModel, d: str, db, rng: random.Random) -> dict:
         return {"info": info, "reqt": reqt, "book": book, "fail_info": fail_info,
                 "fail_book": fail_book}
     raise DpwaError(f"goal model: domains.{d}: no valid goal in {MAX_DOMAIN_DRAWS} draws")
+
+
+def _draw_combination(model: GoalModel, d: str, kind: str,
+                      rng: random.Random) -> tuple[str, ...]:
+    """One slot combination of ``d``'s ``kind`` goals, weighted by its training count."""
+    table = model._tables.get(("combination", d, kind))
+    if table is None:
+        return ()
+    keys, cum = table
+    return rng.choices(keys, cum_weights=cum)[0]
+
+
+def _reqt_combination(model: GoalModel, d: str, info: Mapping[str, str],
+                      rng: random.Random) -> list[str]:
+    """A reqt combination sharing no slot with ``info`` (ConvLab-2's
+    sample_reqt_from_trainset); empty when every combination overlaps info."""
+    combos = model.combinations.get(d, {}).get("reqt", {})
+    options = {k: c for k, c in sorted(combos.items()) if c > 0 and not set(k) & set(info)}
+    if not options:
+        return []
+    keys = list(options)
+    return list(rng.choices(keys, weights=[options[k] for k in keys])[0])
+
+
+def _endpoints_once(model: GoalModel, d: str, info: dict, rng: random.Random) -> None:
+    """The ConvLab rule: add missing departure/destination; if equal, re-draw one of them once
+    (which one with P(departure) / (P(departure) + P(destination))), so they may stay equal."""
+    for slot in ("departure", "destination"):
+        if slot not in info:
+            info[slot] = model.draw(rng, d, "info", slot)
+    if info["departure"] == info["destination"]:
+        p = model.domains[d].slot_prob["info"]
+        pd, pt = p.get("departure", 0.0), p.get("destination", 0.0)
+        share = pd / (pd + pt) if pd + pt > 0 else 0.5
+        slot = "departure" if rng.random() < share else "destination"
+        info[slot] = model.draw(rng, d, "info", slot)
+
+
+def _record_route(info: dict, db, rng: random.Random) -> None:
+    """ConvLab-2's train route: the departure and destination of a uniformly drawn DB train."""
+    n = db.count("train", {})
+    if not n:
+        raise DpwaError("train database: expected at least one train for the convlab2 route")
+    row = db.record("train", rng.randrange(n))
+    info["departure"] = str(row["departure"])
+    info["destination"] = str(row["destination"])
 
 
 def _one_time(model: GoalModel, d: str, info: dict, rng: random.Random) -> None:
@@ -652,10 +864,14 @@ def _draw_from(rng: random.Random, dist: Mapping[str, float]) -> str:
 
 
 def _adjust_info(model: GoalModel, d: str, info: dict, db, rng: random.Random,
-                 fixed: frozenset[str] = frozenset()) -> dict | None:
-    """A feasible copy of ``info`` with one slot changed to a random seen value (<= 100 tries)."""
+                 fixed: frozenset[str] = frozenset(), route_fixed: bool = True) -> dict | None:
+    """A feasible copy of ``info`` with one slot changed to a random seen value (<= 100 tries).
+
+    ``route_fixed``: never change train departure/destination (dpwa; the ConvLab generators
+    may change any slot)."""
     candidates = sorted(s for s in info if s not in fixed
-                        and not (d == "train" and s in ("departure", "destination")))
+                        and not (route_fixed and d == "train"
+                                 and s in ("departure", "destination")))
     if not candidates:
         return None
     for _ in range(MAX_ADJUST):
@@ -694,30 +910,37 @@ def _places(model: GoalModel) -> frozenset[str]:
 
 
 def _adjust_across_domains(model: GoalModel, order: tuple[str, ...], spec: dict, db,
-                           rng: random.Random) -> None:
+                           rng: random.Random, rules: str = "dpwa") -> None:
     """The reference's cross-domain rules (REFERENCE §4.1 step 3), in its order."""
-    # Taxi after places: it goes to (and from) the places, whose addresses the user asks for.
+    cl2 = rules == "convlab2"
+    # Taxi after places: it goes to (and from) the places, whose addresses the user asks for
+    # (ConvLab-2: any earlier venue/police/hospital, and no address reqt is added).
     if "taxi" in spec:
         taxi = spec["taxi"]["info"]
-        places = [d for d in order[: order.index("taxi")] if d in _places(model)]
+        kinds = _CL2_PLACES if cl2 else _places(model)
+        places = [d for d in order[: order.index("taxi")] if d in kinds]
         if places:
             taxi.pop("destination", None)
-            _add_reqt(spec[places[-1]], "address")
+            if not cl2:
+                _add_reqt(spec[places[-1]], "address")
             rest = spec.get("restaurant")
             if places[-1] == "restaurant" and rest["book"].get("time"):
                 taxi["arriveBy"] = rest["book"]["time"]
                 taxi.pop("leaveAt", None)
         if len(places) >= 2:
             taxi.pop("departure", None)
-            _add_reqt(spec[places[-2]], "address")
-    # Restaurant in the attraction's area.
+            if not cl2:
+                _add_reqt(spec[places[-2]], "address")
+    # Restaurant in the attraction's area (ConvLab-2 asks the DB before drawing).
     if "restaurant" in spec and "attraction" in spec \
             and order.index("attraction") < order.index("restaurant"):
         r, a = spec["restaurant"], spec["attraction"]
-        if not r["fail_info"] and "area" in r["info"] and "area" in a["info"] \
-                and rng.random() < 0.5:
+        if not r["fail_info"] and "area" in r["info"] and "area" in a["info"]:
             new = dict(r["info"], area=a["info"]["area"])
-            if db.count("restaurant", new) > 0:
+            if cl2:
+                if db.count("restaurant", new) > 0 and rng.random() < 0.5:
+                    r["info"] = new
+            elif rng.random() < 0.5 and db.count("restaurant", new) > 0:
                 r["info"] = new
     # Restaurant booked for the hotel's guests and day.
     hotel_book = spec["hotel"]["book"] if "hotel" in spec else {}
