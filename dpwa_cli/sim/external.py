@@ -10,13 +10,14 @@ user and evaluator (or a world's) and by the judges, and the two compared dialog
 from __future__ import annotations
 
 import importlib
+import random
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.sim.session import DialogueSession, aggregate
+from dpwa_cli.sim.session import DialogueSession, aggregate, derive_seed
 
 
 class ActAgent(Protocol):
@@ -64,12 +65,25 @@ def _copy_act(act: Any) -> Any:
             if isinstance(v, (list, tuple)) else v for k, v in act.items()}
 
 
-def play_episode(agent: ActAgent, session: DialogueSession, seed: int):
+def seed_globals(seed: int) -> None:
+    """Seed Python's and numpy's global RNGs, as the judges do before each dialogue, so agents
+    drawing from them (the peer rule systems do) repeat."""
+    import numpy as np
+
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+
+
+def play_episode(agent: ActAgent, session: DialogueSession, seed: int, *,
+                 reseed: bool = True):
     """One dialogue of ``agent`` in ``session`` (episode ``seed``); its EpisodeMetrics.
 
     The loop is the judges': the user opens, the agent answers each user act, and the agent is
-    not asked to answer the user's closing act. Acts are copied at the boundary.
+    not asked to answer the user's closing act. Acts are copied at the boundary. With ``reseed``
+    the global RNGs are seeded from ``derive_seed(seed, "agent")`` first (:func:`seed_globals`).
     """
+    if reseed:
+        seed_globals(derive_seed(seed, "agent"))
     session.reset(seed)
     agent.reset()
     while not session.done:
@@ -79,7 +93,7 @@ def play_episode(agent: ActAgent, session: DialogueSession, seed: int):
 
 
 def play(agent: ActAgent, session: DialogueSession, seeds: Sequence[int], *,
-         per_dialogue: bool = False) -> dict:
+         per_dialogue: bool = False, reseed: bool = True) -> dict:
     """Mean metrics (:func:`~dpwa_cli.sim.session.aggregate`) of ``agent`` over ``seeds``.
 
     With ``per_dialogue`` the result also has ``"per_dialogue"``: one dict per seed (the seed
@@ -88,7 +102,7 @@ def play(agent: ActAgent, session: DialogueSession, seeds: Sequence[int], *,
     episodes = []
     rows = []
     for seed in seeds:
-        m = play_episode(agent, session, seed)
+        m = play_episode(agent, session, seed, reseed=reseed)
         episodes.append(m)
         if per_dialogue:
             rows.append({"seed": seed, **m.as_dict()})
@@ -98,4 +112,4 @@ def play(agent: ActAgent, session: DialogueSession, seeds: Sequence[int], *,
     return out
 
 
-__all__ = ["ActAgent", "load_factory", "play", "play_episode"]
+__all__ = ["ActAgent", "load_factory", "play", "play_episode", "seed_globals"]
