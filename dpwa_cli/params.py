@@ -8,13 +8,15 @@ from typing import Any
 
 import yaml
 
+from dpwa_cli import params_schema
 from dpwa_cli.errors import DpwaError
 
 _MISSING = object()
 
 
-def load(path: str | Path = "params.yaml") -> dict[str, Any]:
-    """Load a params file; a missing or malformed file is a one-line error."""
+def load(path: str | Path = "params.yaml", validate: bool = True) -> dict[str, Any]:
+    """Load a params file and check it against :mod:`dpwa_cli.params_schema` (unknown keys,
+    wrong types, out-of-range values) before any work; every problem is a one-line error."""
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
@@ -24,6 +26,8 @@ def load(path: str | Path = "params.yaml") -> dict[str, Any]:
         raise DpwaError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise DpwaError(f"{path}: expected a mapping of parameter groups at the top level")
+    if validate:
+        params_schema.validate(data, str(path))
     return data
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import yaml
 
+from dpwa_cli import params_schema
 from dpwa_cli.data import splits as split_map
 from dpwa_cli.data.fetch import SOURCES, FetchConfig, fetch, required_files
 from dpwa_cli.errors import DpwaError
@@ -33,7 +34,8 @@ def config_from_params(params_path: Path) -> FetchConfig:
         raise DpwaError(
             f"{params_path}: cannot read params ({' '.join(str(exc).split())})"
         ) from None
-    data = (params.get("data") or {}) if isinstance(params, dict) else None
+    params_schema.validate(params, str(params_path))
+    data = params.get("data") or {}
     if not isinstance(data, dict):
         raise DpwaError(f"{params_path}: data: expected a mapping")
     source = data.get("source", "mirror")

@@ -108,7 +108,10 @@ def seeds_from(p: dict, override: str | None = None) -> list[int]:
         try:
             raw = [int(s) for s in raw.split(",") if s.strip()]
         except ValueError:
-            raise DpwaError(f"--seeds {override!r}: expected comma-separated integers") from None
+            raw = None
+        if not raw or min(raw) < 0 or len(set(raw)) != len(raw):
+            raise DpwaError(f"--seeds {override!r}: expected distinct non-negative integers, "
+                            "comma-separated (e.g. 0,1,2)")
     if isinstance(raw, int) and not isinstance(raw, bool):
         raw = list(range(raw))
     if not isinstance(raw, list) or not raw or not all(isinstance(s, int) for s in raw):

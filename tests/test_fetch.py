@@ -414,8 +414,9 @@ def test_stage_error_is_one_line(tmp_path: Path, monkeypatch, capsys) -> None:
     ],
 )
 def test_stage_bad_params(tmp_path: Path, capsys, data: dict, key: str) -> None:
-    assert stage.main(["--params", str(_params(tmp_path, data)), "--out", str(tmp_path)]) == 1
-    assert capsys.readouterr().err.startswith(f"error: {key}")
+    path = _params(tmp_path, data)
+    assert stage.main(["--params", str(path), "--out", str(tmp_path)]) == 1
+    assert capsys.readouterr().err.startswith(f"error: {path}: {key}")  # the file, then the key
 
 
 def test_stage_runs_as_module(tmp_path: Path) -> None:
