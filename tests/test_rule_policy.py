@@ -118,11 +118,12 @@ def test_booking_asks_once_then_books(db, dst):
     assert "Booking-Request" in policy.act(state)
 
 
-def test_train_booking_is_offerbooked(db, dst):
+def test_train_booking_is_booking_book(db, dst):
+    # Booking-Book (not Train-OfferBooked): the one booking act every evaluator credits
     state = state_after(dst, {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"],
                                                ["Day", "monday"], ["Arrive", "06:00"]]},
                         {"Train-Inform": [["People", "3"]]})
-    assert RulePolicy(db).act(state) == {"Train-OfferBooked": [["Ref", booking_ref(0)]]}
+    assert RulePolicy(db).act(state) == {"Booking-Book": [["Ref", booking_ref(0)]]}
 
 
 def test_taxi_requests_route_then_informs_car_and_phone(db, dst):

@@ -4,6 +4,13 @@ One tracker for human data and simulation: user acts fill the belief state and t
 sets; system acts only move ``cur_domain`` and record bookings (a ``Ref`` the system gave), so the
 booking bits of the 392-bit state mean the same thing in both pipelines.
 
+ConvLab-2's user (the ``convlab2`` world) also says ``Inform(Choice=any)`` ("any of them"),
+``Inform(NotBook=none)`` (no booking wanted) and "the same ..." instead of a value it gave in
+another domain ("the same", "the same day", "in the same price range as the hotel", "same area
+as the restaurant"). The first two are recorded on the state (``choice_any``, ``notbook``; not
+part of the 392 bits); a "the same" reference is resolved to the value it refers to: the named
+domain's value of that slot, else the value in the domain the user informed most recently.
+
 Inner-loop code: per-(DA domain, slot) routing is computed once and cached, value
 normalisation is cached, nothing is deep-copied.
 """
@@ -41,7 +48,9 @@ class DialogueState:
 
     ``user_act`` is stored by reference: callers must not mutate an act after passing it in.
     ``user_act_key`` is the canonical (order-independent) form of ``user_act`` that the repeat
-    counter compares; ``None`` before the first user act.
+    counter compares; ``None`` before the first user act. ``choice_any``: domains where the user
+    said it accepts any of the offered entities; ``notbook``: domains where it wants no booking;
+    ``recent``: domains the user informed, least recent first (resolves "the same ...").
     """
 
     belief: dict[str, dict[str, dict]]
@@ -51,6 +60,9 @@ class DialogueState:
     cur_domain: str | None = None
     booked: dict[str, int] = field(default_factory=dict)
     user_act_key: frozenset | None = None
+    choice_any: set[str] = field(default_factory=set)
+    notbook: set[str] = field(default_factory=set)
+    recent: list[str] = field(default_factory=list)
 
 
 def init_belief() -> dict[str, dict[str, dict]]:
@@ -78,6 +90,9 @@ def copy_state(state: DialogueState) -> DialogueState:
         cur_domain=state.cur_domain,
         booked=dict(state.booked),
         user_act_key=state.user_act_key,
+        choice_any=set(state.choice_any),
+        notbook=set(state.notbook),
+        recent=list(state.recent),
     )
 
 
@@ -254,7 +269,44 @@ class ValueNormalizer:
 
 # --- the tracker ------------------------------------------------------------------------------
 
-_SEMI, _BOOK, _TRAIN_ID, _SKIP = 0, 1, 2, 3
+_SEMI, _BOOK, _TRAIN_ID, _SKIP, _CHOICE, _NOTBOOK = 0, 1, 2, 3, 4, 5
+
+# Lower-case openings of a "the same ..." reference (ConvLab-2's user); "sesame" must not match.
+_SAME_PREFIXES: tuple[str, ...] = ("the same", "same ", "in the same ")
+
+
+def is_same_reference(value: str) -> bool:
+    """Whether a user value is a "the same ..." reference rather than a value."""
+    v = value.lstrip().lower()
+    return v == "same" or v.startswith(_SAME_PREFIXES)
+
+
+def resolve_same(state: DialogueState, domain: str, slot: str, value: str) -> str | None:
+    """The value a "the same ..." reference for ``domain``/``slot`` stands for, or None.
+
+    A domain named after "as the" / "as" ("same area as the hotel") is looked up first; else
+    the other domains the user informed, most recent first. The value is that domain's belief
+    value of the same slot (semi, then book); empty values do not count.
+    """
+    v = " ".join(value.lower().split())
+    named = None
+    for sep in (" as the ", " as "):
+        head, found, tail = v.rpartition(sep)
+        if found:
+            named = tail.strip(" .")
+            break
+    order: list[str] = []
+    if named in state.belief and named != domain:
+        order.append(named)
+    order += [d for d in reversed(state.recent) if d != domain and d not in order]
+    for d in order:
+        parts = state.belief[d]
+        got = parts["semi"].get(slot)
+        if got is None or got in NOT_MENTIONED:
+            got = parts["book"].get(slot)
+        if isinstance(got, str) and got not in NOT_MENTIONED:
+            return got
+    return None
 
 
 class RuleDST:
@@ -290,7 +342,11 @@ class RuleDST:
             full = abbr_to_full(da_domain, slot)
             domain = da_domain.lower()
             book_keys, semi_keys = BELIEF[domain]
-            if full is None:
+            if slot == "Choice":
+                route = (_CHOICE, "")
+            elif slot == "NotBook":
+                route = (_NOTBOOK, "")
+            elif full is None:
                 route = (_SKIP, "")
             elif domain == "train" and full == "trainID":
                 route = (_TRAIN_ID, full)
@@ -306,7 +362,8 @@ class RuleDST:
         return route
 
     def update_user(self, state: DialogueState, user_act: dict) -> None:
-        """Track a user act: beliefs, requests, the stored act, repeat counter, current domain."""
+        """Track a user act: beliefs, requests, the stored act, repeat counter, current domain,
+        and ConvLab-2's ``Choice=any`` / ``NotBook`` / "the same ..." (module docstring)."""
         key = act_key(user_act)
         state.repeat = state.repeat + 1 if key == state.user_act_key else 0
         state.user_act_key = key
@@ -319,14 +376,34 @@ class RuleDST:
             state.cur_domain = domain
             if intent == "Inform":
                 parts = state.belief[domain]
+                informed = False
                 for slot, value in pairs:
                     route, full = self._route(da_domain, slot)
+                    if route == _SKIP:
+                        continue
+                    if route == _CHOICE:
+                        state.choice_any.add(domain)
+                        continue
+                    if route == _NOTBOOK:
+                        state.notbook.add(domain)
+                        continue
+                    if is_same_reference(value):
+                        same = resolve_same(state, domain, full, value)
+                        if same is None:
+                            continue  # nothing to refer to: keep what the belief holds
+                        value = same
+                    informed = True
                     if route == _SEMI:
                         parts["semi"][full] = norm(domain, full, value)
                     elif route == _BOOK:
                         parts["book"][full] = value.strip().lower()
                     elif route == _TRAIN_ID:
                         parts["book"][full] = norm(domain, full, value)
+                recent = state.recent
+                if informed and (not recent or recent[-1] != domain):
+                    if domain in recent:
+                        recent.remove(domain)
+                    recent.append(domain)
             elif intent == "Request":
                 req = state.request.get(domain)
                 if req is None:
@@ -374,5 +451,5 @@ def belief_constraints(state: DialogueState, domain: str) -> dict[str, str]:
 
 __all__ = [
     "DialogueState", "RuleDST", "ValueNormalizer", "act_key", "belief_constraints",
-    "copy_state", "init_belief", "normalize_time",
+    "copy_state", "init_belief", "is_same_reference", "normalize_time", "resolve_same",
 ]

@@ -9,14 +9,22 @@ names it):
 * constraints matching nothing -> ``<Domain>-NoOffer`` listing the constraints;
 * new constraints -> ``<Domain>-Inform`` the number of choices and the entity's name (train: id),
   and, with ``ask_above``, also ``<Domain>-Request`` a missing constraint (once per slot);
+* a *commit* instead -> ``<Domain>-Inform`` the name (train: id) alone, without the number of
+  choices: once the user said it takes any of them (``Inform(Choice=any)``, tracked in
+  ``state.choice_any``), or when the offer would repeat the domain's previous offer word for
+  word (the user keeps not choosing), so no offer is ever made twice in a row;
 * booking slots informed (hotel, restaurant, train) -> ``Booking-Request`` the missing ones
-  (once each), then the booking: ``Booking-Book Ref`` (hotel, restaurant) or
-  ``Train-OfferBooked Ref``, the Ref being the row's 8-digit index (``db.booking_ref``). The
-  booked domain is ``cur_domain``, which the user's own inform just set, for the user
-  simulator, the tracker and the evaluator alike;
+  (once each), then the booking: ``Booking-Book Ref``, the Ref being the row's 8-digit index
+  (``db.booking_ref``). The booked domain is ``cur_domain``, which the user's own inform just
+  set, for the user simulator, the tracker and every evaluator: dpwa's, the paper's (which
+  credits train bookings only through ``Booking-Book``, ``Train-OfferBook`` or ``Train-Inform``
+  Refs) and ConvLab-2's. Nothing about booking is said in a domain where the user said
+  ``Inform(NotBook=none)`` (``state.notbook``);
 * taxi: ``Taxi-Inform Car, Phone`` (``db.taxi_record``, keyed like the decoder's) once departure,
   destination and a time are known or were asked for once, else ``Taxi-Request`` them;
-* hospital / police: informs from their records;
+* hospital: informs from the department's record (the first when no department is known);
+  police (one record): a bare ``Police-Inform`` opening gets ``general-reqmore`` (the user then
+  asks what it needs), requests are answered from the record;
 * ``general-bye`` for a user bye, ``general-reqmore`` when nothing else applies.
 
 With ``vocab`` (an :class:`~dpwa_cli.multiwoz.actions.ActionVocab`), every act is projected onto
@@ -98,6 +106,8 @@ class RulePolicy:
         self.ask_above = ask_above
         self.vocab = vocab
         self._asked: set[tuple[str, str]] = set()
+        # domain -> (row, number of matches) of the last offer made there
+        self._offered: dict[str, tuple[int, int]] = {}
         self._entries: tuple[frozenset[str], ...] = ()
         self._by_atom: dict[str, tuple[int, ...]] = {}
         self._memo: dict[tuple[tuple[str, ...], frozenset[str]], int | None] = {}
@@ -110,8 +120,9 @@ class RulePolicy:
             self._by_atom = {a: tuple(js) for a, js in by_atom.items()}
 
     def reset(self) -> None:
-        """Forget the questions asked (a new dialogue)."""
+        """Forget the questions asked and the offers made (a new dialogue)."""
         self._asked.clear()
+        self._offered.clear()
 
     # --- the policy ---------------------------------------------------------------------------
 
@@ -199,10 +210,10 @@ class RulePolicy:
             out.add(key, "Department", str(rec.get("department", "none")))
             return
         if domain == "police":
-            out.add(key, "Addr", str(rec.get("address", "none")))
-            return
+            return  # nothing to offer: the user asks for what it needs
         booking = _BOOKING_SLOTS.get(domain)
-        if booking and domain not in state.booked and any(s in booking for s in slots):
+        if (booking and domain not in state.booked and domain not in state.notbook
+                and any(s in booking for s in slots)):
             book = state.belief[domain]["book"]
             missing = [s for s in BOOK_SLOTS[domain]
                        if book.get(s, "") in _EMPTY and (domain, s) not in self._asked]
@@ -210,16 +221,18 @@ class RulePolicy:
                 self._asked.update((domain, s) for s in missing)
                 for s in missing:
                     out.add("Booking-Request", s.capitalize(), "?")
-            elif domain == "train":
-                out.add("Train-OfferBooked", "Ref", booking_ref(row))
             else:
                 out.add("Booking-Book", "Ref", booking_ref(row))
             return
-        out.add(key, "Choice", str(choice))
+        offer = (row, choice)
+        commit = domain in state.choice_any or self._offered.get(domain) == offer
+        self._offered[domain] = offer
+        if not commit:
+            out.add(key, "Choice", str(choice))
         if domain == "train":
-            out.add(key, "Id", str(rec.get("trainID", "none")), essential=False)
+            out.add(key, "Id", str(rec.get("trainID", "none")), essential=commit)
         else:
-            out.add(key, "Name", str(rec.get("name", "none")), essential=False)
+            out.add(key, "Name", str(rec.get("name", "none")), essential=commit)
         if self.ask_above is not None and choice > self.ask_above:
             semi = state.belief[domain]["semi"]
             for s in ASK_SLOTS.get(domain, ()):
