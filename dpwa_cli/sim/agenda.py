@@ -134,11 +134,12 @@ def _loose(value: str) -> str:
     return key
 
 
-def _wrong(slot: str, goal: str, offered: str) -> bool:
-    """Whether an offered value contradicts the goal value (time-aware, CL1 check_constraint)."""
+def _wrong(slot: str, goal: str, offered: str, time_aware: bool = True) -> bool:
+    """Whether an offered value contradicts the goal value (time-aware, CL1 check_constraint;
+    ``time_aware=False``: times are compared like any other value, as the paper's user does)."""
     if goal == offered or goal in DONTCARE or goal == _DONTCARE:
         return False
-    if slot == "arriveBy" or slot == "leaveAt":
+    if time_aware and (slot == "arriveBy" or slot == "leaveAt"):
         g, o = parse_time(goal), parse_time(offered)
         if g is not None and o is not None:
             return o > g if slot == "arriveBy" else o < g
@@ -175,11 +176,23 @@ _REQUEST = {d: f"{d}-request" for d in USR_DA}
 
 
 class AgendaUser:
-    """The simulated user: ``reset`` with a goal, then ``respond`` to each system act."""
+    """The simulated user: ``reset`` with a goal, then ``respond`` to each system act.
+
+    With ``config.paper_compat`` the instance is a :class:`PaperAgendaUser` (the paper's user).
+    """
+
+    def __new__(cls, db: Database | None = None, config: AgendaConfig | None = None):
+        if cls is AgendaUser and config is not None and config.paper_compat:
+            cls = PaperAgendaUser
+        return super().__new__(cls)
+
+    # Per domain, the inform slots that pop as one booking run (and are not "info").
+    _book_slots: dict[str, frozenset[str]]
 
     def __init__(self, db: Database, config: AgendaConfig | None = None) -> None:
         self.db = db  # kept for API symmetry (the user's checks are goal-only)
         self.config = config or AgendaConfig()
+        self._book_slots = _BOOKING_SLOTS
         self.done = True
         self.complete = False
         self.malformed = 0
@@ -348,7 +361,7 @@ class AgendaUser:
                     g.reqt[slot] = f'"{value}"' if value in _NOT_SURE else value
                 continue
             want = g.constraint(slot)
-            if want is not None and _wrong(slot, want, value):
+            if want is not None and _wrong(slot, want, value, self.config.time_aware):
                 self._push(_INFORM[domain], slot, want)
                 right = False
                 pending = True
@@ -489,7 +502,7 @@ class AgendaUser:
     def _pending_info(self, domain: str) -> bool:
         """Whether a non-booking-slot inform of ``domain`` is still on the agenda."""
         diaact = _INFORM[domain]
-        booking = _BOOKING_SLOTS[domain]
+        booking = self._book_slots[domain]
         for item in self._stack:
             if item[0] == diaact and item[1] not in booking:
                 return True
@@ -501,7 +514,7 @@ class AgendaUser:
         top = stack[-1]
         diaact = top[0]
         domain, _, intent = diaact.partition("-")
-        booking = _BOOKING_SLOTS.get(domain, frozenset())
+        booking = self._book_slots.get(domain, frozenset())
         book_run = intent == "inform" and top[1] in booking
         limit = self.config.book_initiative if book_run else self.config.initiative
         if self._push_num > 0:
@@ -529,3 +542,321 @@ class AgendaUser:
         if domain in _REAL:
             self.cur_domain = domain
         return {key: pairs}
+
+
+# --- the paper's user (AgendaConfig.paper_compat) -----------------------------------------------
+
+# The paper's booking slots, the same for every domain (train ``day`` included).
+_PAPER_BOOK_SLOTS: frozenset[str] = frozenset({"people", "day", "stay", "time"})
+# Reqt values the paper's user still counts as unknown (quoted ones count as heard).
+_PAPER_NOT_SURE: frozenset[str] = frozenset({"?", "don't care", "none", "no"})
+_PAPER_DONTCARE = "don't care"
+_PAPER_OFFER: frozenset[str] = frozenset({"inform", "recommend", "offerbook", "offerbooked"})
+
+
+class _ValueMatcher:
+    """The paper's user's reading of an offered value: kept if it is one of the DB's values for
+    that domain slot, else the first DB value it contains or is contained in (spaces collapsed
+    or removed; also after ``" 's" -> "'s"`` and ``" - " -> "-"``), else kept as said.
+
+    The paper matched against ConvLab-1's ``value_set.json``, which lists the DB's values per
+    field; the DB gives the same lists (in sorted order, where the paper iterated a set).
+    Slots without DB values (taxi, booking slots) are kept as said. Results are cached.
+    """
+
+    def __init__(self, db: Database) -> None:
+        self._db = db
+        self._lists: dict[tuple[str, str], tuple[tuple[str, ...], frozenset[str]]] = {}
+        self._cache: dict[tuple[str, str, str], str] = {}
+
+    def __call__(self, domain: str, slot: str, value: str) -> str:
+        key = (domain, slot, value)
+        out = self._cache.get(key)
+        if out is None:
+            out = self._match(domain, slot, value)
+            if len(self._cache) < 100_000:
+                self._cache[key] = out
+        return out
+
+    def _values(self, domain: str, slot: str) -> tuple[tuple[str, ...], frozenset[str]]:
+        got = self._lists.get((domain, slot))
+        if got is None:
+            try:
+                vals = self._db.values(domain, slot) if domain != "taxi" else ()
+            except KeyError:
+                vals = ()
+            low = tuple(dict.fromkeys(" ".join(v.lower().split()) for v in vals))
+            got = self._lists[(domain, slot)] = (low, frozenset(low))
+        return got
+
+    def _match(self, domain: str, slot: str, value: str) -> str:
+        vals, known = self._values(domain, slot)
+        if not vals or value in known:
+            return value
+        candidates = [value]
+        if " 's" in value:
+            candidates.append(value.replace(" 's", "'s"))
+        if " - " in value:
+            candidates.append(value.replace(" - ", "-"))
+        for cand in candidates:
+            spaced, joined = " ".join(cand.split()), "".join(cand.split())
+            for v in vals:
+                if spaced in v or v in spaced or joined in v or v in joined:
+                    return v
+        return value
+
+
+class PaperAgendaUser(AgendaUser):
+    """The paper's own agenda user (its ConvLab-1 fork), where it changes what a policy meets.
+
+    Differences from :class:`AgendaUser` (REFERENCE-CONVLAB §4.2-4.4):
+
+    * offered values are read through :class:`_ValueMatcher` and compared with the goal by
+      plain ``!=`` (times too; a goal ``dontcare`` is contradicted by any value); while a
+      fail_info/fail_book is active only it is checked, not the real info/book;
+    * ``cur_domain`` (where ``Booking-*`` acts go) is the last *goal* domain named by a
+      system act; user acts do not move it;
+    * any ``*-NoBook`` is a booking refusal for ``cur_domain``; it ends the dialogue whenever
+      that domain has a booking without an unused fail_book, booked or not; a NoOffer ends it
+      whenever the domain has requests without an unused fail_info, answered or not;
+    * the booking is accepted, with a thank-you, on any ``Booking-Book`` or
+      ``<Domain>-OfferBooked`` whose slots contradict nothing (no Ref needed); ``Booking-Book``
+      thanks even for a domain that books nothing; ``<Domain>-Book`` is ignored;
+    * after reacting, the next incomplete domain's requests or booking slots are pushed even on
+      top of a fresh answer (which the pop then defers);
+    * booking slots are people/day/stay/time in every domain (a train ``day`` inform pops as a
+      booking run and does not block hearing requested values);
+    * "don't care" is said as ``don't care``; the first domain's requests are pushed so that
+      the last one pops first.
+    """
+
+    def __init__(self, db: Database, config: AgendaConfig | None = None) -> None:
+        super().__init__(db, config)
+        self._book_slots = {d: _PAPER_BOOK_SLOTS for d in USR_DA}
+        self._match = _ValueMatcher(db)
+        self._sys_domain: str | None = None
+        self._order: dict[str, int] = {}
+
+    # --- the dialogue -------------------------------------------------------------------------
+
+    def reset(self, goal: Goal, rng: random.Random) -> dict:
+        """Start a dialogue for ``goal``; return the user's opening act."""
+        self.goal = goal
+        self._rng = rng
+        self._domains = [d for d in goal.domains if d in _REAL and d in goal.spec]
+        if not self._domains:
+            raise DpwaError("goal: expected at least one real domain in goal.domains")
+        self._goals = goals = {}
+        for d in self._domains:
+            g = goals[d] = _DomainGoal(goal.spec[d])
+            spec = goal.spec[d]
+            if g.fail_info:  # only the failing set is checked while it is active
+                g.want_info = _clean(spec.get("fail_info"))
+            if g.fail_book:
+                g.want_book = _clean(spec.get("fail_book"))
+        self.done = False
+        self.complete = False
+        self.malformed = 0
+        self.cur_domain = None
+        self._sys_domain = None
+        self._stack = [_BYE]
+        for d in reversed(self._domains):
+            items = list(goals[d].want_info.items())
+            rng.shuffle(items)
+            diaact = _INFORM[d]
+            for slot, value in items:
+                self._push(diaact, slot, value)
+        self._turn = 2
+        self._push_num = 0
+        self._paper_next_incomplete()
+        self._finish_turn()
+        return self._pop()
+
+    def respond(self, system_act: dict) -> dict:
+        """React to ``system_act`` as the paper's user does and return the next user act."""
+        if self.done:
+            raise DpwaError("agenda: respond() called after the user ended the dialogue")
+        self._turn += 2
+        self._push_num = 0
+        if self._turn > self.config.max_turn:
+            self._stack = [_BYE]
+        else:
+            self._paper_update(self._parse(system_act))
+            self._finish_turn()
+        return self._pop()
+
+    def _finish_turn(self) -> None:
+        self.complete = not any(_paper_incomplete(g) for g in self._goals.values())
+        if self.complete:
+            self._stack = [_BYE]
+
+    # --- reaction -----------------------------------------------------------------------------
+
+    def _paper_update(self, acts: list[tuple[str, str, list[tuple[str, str]]]]) -> None:
+        goals = self._goals
+        for domain, _, _ in acts:
+            if domain in goals:
+                self._sys_domain = domain
+        for domain, intent, _ in acts:  # first pass: refusals
+            if intent == "nooffer":
+                if domain in goals and self._paper_nooffer(domain):
+                    return
+            elif intent == "nobook":
+                if self._paper_nobook():
+                    return
+        match = self._match
+        for domain, intent, slots in acts:
+            if intent == "nooffer" or intent == "nobook" or domain == "general":
+                continue
+            if domain == "booking":
+                domain = self._sys_domain
+                if domain is None:
+                    continue
+                slots = self._booking_slots(domain, slots)
+                if intent == "book" or intent == "inform":
+                    right = self._paper_check(domain, slots)
+                    if intent == "book" and right:
+                        self._accept_booking(domain)
+                elif intent == "request":
+                    self._paper_answer(domain, slots)
+                continue
+            if domain not in goals:
+                continue
+            if intent in _PAPER_OFFER:
+                slots = [(s, match(domain, s, v)) for s, v in slots]
+                if self._paper_check(domain, slots) and intent == "offerbooked":
+                    self._accept_booking(domain)
+            elif intent == "request":
+                self._paper_answer(domain, slots)
+            elif intent == "select":
+                self._paper_select(domain, [(s, match(domain, s, v)) for s, v in slots])
+        self._paper_next_incomplete()
+
+    def _accept_booking(self, domain: str) -> None:
+        g = self._goals[domain]
+        if g.needs_book:
+            g.booked = True
+        self._push(*_THANK)
+
+    def _paper_check(self, domain: str, slots: list[tuple[str, str]]) -> bool:
+        """Inform-like act: store requested values, re-inform contradicted ones; True if none."""
+        g = self._goals[domain]
+        right = True
+        for slot, value in slots:
+            if slot in g.reqt:
+                if not self._pending_info(domain):
+                    self._remove(_REQUEST[domain], slot)
+                    g.reqt[slot] = f'"{value}"' if value in _NOT_SURE else value
+                continue
+            want = g.want_info.get(slot)
+            if want is None or want == value:
+                want = g.want_book.get(slot)
+            if want is not None and want != value:
+                self._push(_INFORM[domain], slot, want)
+                right = False
+        return right
+
+    def _paper_answer(self, domain: str, slots: list[tuple[str, str]]) -> None:
+        g = self._goals[domain]
+        diaact = _INFORM[domain]
+        rng = self._rng
+        for slot, _ in slots:
+            if slot in g.reqt:
+                continue
+            value = g.constraint(slot)
+            if value is None and domain == "taxi" and slot in ("destination", "departure"):
+                value = self._paper_place(slot)
+            if value is not None:
+                self._push(diaact, slot, value)
+            elif rng.random() < 0.5:
+                self._push(diaact, slot, _PAPER_DONTCARE)
+
+    def _paper_place(self, slot: str) -> str | None:
+        """A taxi endpoint from the addresses heard for the places before the taxi."""
+        places = []
+        for d in self._domains:
+            if d == "taxi":
+                break
+            if "address" in self._goals[d].reqt:
+                places.append(d)
+        k = 1 if slot == "destination" else 2
+        if len(places) < k:
+            return None
+        value = self._goals[places[-k]].reqt["address"]
+        return None if value is None or value in _PAPER_NOT_SURE else value
+
+    def _paper_select(self, domain: str, slots: list[tuple[str, str]]) -> None:
+        slots = [(s, v) for s, v in slots if s != "choice"]
+        if not slots:
+            return
+        g = self._goals[domain]
+        value = g.constraint(slots[0][0])
+        if value is not None:
+            self._push(_INFORM[domain], slots[0][0], value)
+        elif not self._pending_info(domain):
+            slot, value = self._rng.choice(slots)
+            self._push(_INFORM[domain], slot, value)
+            if slot in g.reqt:
+                self._remove(_REQUEST[domain], slot)
+                g.reqt[slot] = value
+
+    def _paper_nooffer(self, domain: str) -> bool:
+        g = self._goals[domain]
+        if g.fail_info:
+            diaact = _INFORM[domain]
+            failed = g.want_info
+            for slot, value in g.info.items():
+                if failed.get(slot) != value:
+                    self._push(diaact, slot, value)
+            g.want_info = g.info
+            g.fail_info = False
+            return False
+        if g.reqt:
+            self._stack = [_BYE]
+            return True
+        return False
+
+    def _paper_nobook(self) -> bool:
+        domain = self._sys_domain
+        if domain is None:
+            return False
+        g = self._goals[domain]
+        if g.fail_book:
+            diaact = _INFORM[domain]
+            failed = g.want_book
+            for slot, value in g.book.items():
+                if failed.get(slot) != value:
+                    self._push(diaact, slot, value)
+            g.want_book = g.book
+            g.fail_book = False
+            return False
+        if g.needs_book:
+            self._stack = [_BYE]
+            return True
+        return False
+
+    def _paper_next_incomplete(self) -> None:
+        """Ask for the first incomplete domain's requests, or give its booking slots."""
+        for d in self._domains:
+            g = self._goals[d]
+            unknown = [s for s, v in g.reqt.items() if v is None or v in _PAPER_NOT_SURE]
+            if unknown:
+                if "name" in unknown:
+                    unknown = ["name"]
+                if not self._pending_info(d) and not self._pending(_REQUEST[d]):
+                    diaact = _REQUEST[d]
+                    for slot in unknown:
+                        self._push(diaact, slot, "?")
+                return
+            if g.needs_book and not g.booked:
+                if not self._pending(_INFORM[d]):
+                    diaact = _INFORM[d]
+                    for slot, value in g.want_book.items():
+                        self._push(diaact, slot, value)
+                return
+
+
+def _paper_incomplete(g: _DomainGoal) -> bool:
+    if g.needs_book and not g.booked:
+        return True
+    return any(v is None or v in _PAPER_NOT_SURE for v in g.reqt.values())
