@@ -123,7 +123,7 @@ def test_converse_replays_the_env_episode(res: SimResources) -> None:
         while not done:
             obs, _, term, trunc, info = env.step(_hash_policy(obs))
             done = term or trunc
-        assert metrics == info
+        assert metrics == {k: v for k, v in info.items() if k != "is_success"}
         assert [(e["speaker"], e["act"], bool(e.get("malformed"))) for e in log] == [
             (e["speaker"], e["act"], bool(e.get("malformed"))) for e in env.session.log]
         system = [e for e in log if e["speaker"] == "system"]
@@ -175,7 +175,7 @@ def test_respond_copies_and_validates_the_user_act(fixed: SimResources) -> None:
     user["Hotel-Inform"][0][1] = "south"
     assert agent.state.user_act == {"Hotel-Inform": [["Area", "north"]]}
     for bad in (None, ["Hotel-Inform"], {"Hotel-Inform": [["Area"]]}, {"HotelInform": []},
-                {"Hotel-Inform": [["Area", 3]]}):
+                {"Hotel-Inform": [["Area", 3.5]]}, {"Hotel-Inform": [["Area", True]]}):
         with pytest.raises(DpwaError, match="^user act: expected"):
             check_user_act(bad)
     check_user_act({"general-bye": [["none", "none"]]})

@@ -11,16 +11,23 @@ so the agent's tracker sees the same states as :class:`~dpwa_cli.sim.session.Dia
 :func:`~dpwa_cli.sim.session.entry_well_formed`) is said as the empty act, as in the env, and
 flagged in ``last_malformed``.
 
-:func:`load` builds one from a training output (``models/policy/<pair>/seed<k>/``),
-:func:`load_rule` from the hand-written :class:`~dpwa_cli.sim.rule_policy.RulePolicy`, and
-:func:`converse` plays one dialogue of either against the agenda user (``dpwa chat``).
+:func:`load` builds one from a training output (``models/policy/<pair>/seed<k>/``), the warm
+start (``"warm-start"``: ``models/pretrain/policy.pt``) or the hand-written
+:class:`~dpwa_cli.sim.rule_policy.RulePolicy` (``"rule"``), from any working directory: the DB and
+the vocabulary are found in the project root (the directory holding ``dvc.yaml`` above the policy,
+or ``root=``). :func:`converse` plays one dialogue against the agenda user (``dpwa chat``).
+
+User acts are checked against the ontology (unknown domain, intent or slot: one-line DpwaError
+naming the act; integer values are taken as strings). Pairs the tracker ignores (a slot the
+belief state has no place for, a ``Booking-*`` inform, ...) are listed in ``last_unknown``. This
+module does not import gymnasium.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,10 +35,16 @@ from dpwa_cli.agents.checkpoint import load_policy
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.actions import ActionDecoder, ActionVocab, load_vocab
 from dpwa_cli.multiwoz.db import Database
-from dpwa_cli.multiwoz.dst import DialogueState, RuleDST, ValueNormalizer
+from dpwa_cli.multiwoz.dst import DialogueState, RuleDST, ValueNormalizer, copy_state
 from dpwa_cli.multiwoz.goals import Goal
+from dpwa_cli.multiwoz.ontology import (
+    DA_DOMAINS,
+    GENERAL_INTENTS,
+    SYS_DA,
+    USER_ACT_TYPES,
+    USR_DA,
+)
 from dpwa_cli.multiwoz.state import STATE_DIM, active_indices
-from dpwa_cli.sim.env import SimResources
 from dpwa_cli.sim.rule_policy import RulePolicy
 from dpwa_cli.sim.session import (
     DialogueSession,
@@ -40,33 +53,122 @@ from dpwa_cli.sim.session import (
     well_formed,
 )
 
+if TYPE_CHECKING:
+    from dpwa_cli.sim.env import SimResources
+
 DEFAULT_DB_DIR = Path("data/raw/multiwoz/db")
 DEFAULT_VOCAB = Path("data/vocab/actions.json")
+WARM_START = Path("models/pretrain/policy.pt")
 CHECKPOINTS: tuple[str, ...] = ("best", "last")
+#: names :func:`load` takes instead of a path
+NAMES: tuple[str, ...] = ("rule", "warm-start")
 
 PolicyFn = Callable[[np.ndarray], int]
 
 
-def check_user_act(act: object) -> None:
-    """DpwaError unless ``act`` is an act dict: ``{"Domain-Intent": [[slot, value], ...]}``."""
-    ok = isinstance(act, Mapping)
-    if ok:
+def _user_slots() -> dict[str, frozenset[str]]:
+    """DA domain -> the slots a user act may carry: the system DA abbreviations, the user's
+    (booking slots included), ``none``, and ConvLab-2's ``NotBook``."""
+    slots: dict[str, set[str]] = {d: {"none"} for d in DA_DOMAINS}
+    for da_domain, pairs in SYS_DA.items():
+        slots[da_domain].update(a for a, _ in pairs)
+    for domain, pairs in USR_DA.items():
+        slots[domain.capitalize()].update(a for _, a in pairs)
+    for da_domain in DA_DOMAINS:
+        if da_domain != "general":
+            slots[da_domain].add("NotBook")
+    return {d: frozenset(s) for d, s in slots.items()}
+
+
+_USER_SLOTS = _user_slots()
+
+
+def _shown(act: object) -> str:
+    shown = repr(act)
+    return shown if len(shown) <= 80 else shown[:77] + "..."
+
+
+def _check_key(key: str, pairs: list[list[str]]) -> None:
+    """DpwaError unless ``key`` = ``Domain-Intent`` and its slots are in the ontology."""
+    domain, _, intent = key.partition("-")
+    if domain not in _USER_SLOTS:
+        raise DpwaError(f"user act {key!r}: unknown domain {domain!r} (expected one of "
+                        f"{', '.join(DA_DOMAINS)}; names are case-sensitive)")
+    intents = GENERAL_INTENTS if domain == "general" else USER_ACT_TYPES
+    if intent not in intents:
+        raise DpwaError(f"user act {key!r}: unknown intent {intent!r} for {domain} (expected "
+                        f"one of {', '.join(intents)})")
+    allowed = _USER_SLOTS[domain]
+    for slot, _ in pairs:
+        if slot not in allowed:
+            raise DpwaError(f"user act {key!r}: unknown slot {slot!r} for {domain} (expected "
+                            f"one of {', '.join(sorted(allowed))})")
+
+
+def check_user_act(act: object) -> dict[str, list[list[str]]]:
+    """A copy of ``act`` (``{"Domain-Intent": [[slot, value], ...]}``, integer values as strings),
+    or DpwaError: not of that shape, or a domain, intent or slot the ontology does not have."""
+    out: dict[str, list[list[str]]] | None = {} if isinstance(act, Mapping) else None
+    if out is not None:
         for key, pairs in act.items():
             if not (isinstance(key, str) and "-" in key and isinstance(pairs, (list, tuple))):
-                ok = False
+                out = None
                 break
+            copied = []
             for pair in pairs:
                 if not (isinstance(pair, (list, tuple)) and len(pair) == 2
-                        and isinstance(pair[0], str) and isinstance(pair[1], str)):
-                    ok = False
+                        and isinstance(pair[0], str)):
                     break
-            if not ok:
-                break
-    if not ok:
-        shown = repr(act)
-        shown = shown if len(shown) <= 80 else shown[:77] + "..."
-        raise DpwaError(f"user act: expected {{\"Domain-Intent\": [[slot, value], ...]}}, "
-                        f"got {shown}")
+                value = pair[1]
+                if isinstance(value, int) and not isinstance(value, bool):
+                    value = str(value)
+                if not isinstance(value, str):
+                    break
+                copied.append([pair[0], value])
+            else:
+                out[key] = copied
+                continue
+            out = None
+            break
+    if out is None:
+        raise DpwaError(f"user act: expected {{\"Domain-Intent\": [[slot, value], ...]}} "
+                        f"with string (or integer) values, got {_shown(act)}")
+    for key, pairs in out.items():
+        _check_key(key, pairs)
+    return out
+
+
+def _content(state: DialogueState) -> tuple:
+    """What the tracker knows, less the last act itself (its key, repeat count, domain)."""
+    return tuple(v for k, v in vars(state).items()
+                 if k not in ("user_act", "user_act_key", "repeat", "cur_domain"))
+
+
+def unknown_pairs(dst: RuleDST, state: DialogueState,
+                  act: Mapping[str, list[list[str]]]) -> list[tuple[str, str, str]]:
+    """The ``(key, slot, value)`` pairs of a user act the tracker ignores.
+
+    A pair counts as understood when tracking it alone changes what the tracker knows, starting
+    from ``state`` or from an empty state (so a repeated inform is not "unknown"); ``none``
+    slots carry nothing but the act type (which the state encodes) and always count.
+    """
+    out = []
+    empty = dst.init_state()
+    base = (_content(empty), _content(state))
+    for key, pairs in act.items():
+        for slot, value in pairs:
+            if slot == "none":
+                continue
+            understood = False
+            for start, before in zip((empty, state), base, strict=True):
+                trial = copy_state(start)
+                dst.update_user(trial, {key: [[slot, value]]})
+                if _content(trial) != before:
+                    understood = True
+                    break
+            if not understood:
+                out.append((key, slot, value))
+    return out
 
 
 class SystemAgent:
@@ -76,8 +178,9 @@ class SystemAgent:
     :class:`~dpwa_cli.multiwoz.dst.DialogueState`, after the system act), ``obs`` (the 392 bits
     the policy acted on), ``last_action`` (vocabulary index, or None for a rule agent without a
     vocabulary), ``last_act`` (the act said), ``last_malformed`` (the chosen entry was not
-    understandable and the empty act was said instead), ``turns`` and ``malformed`` (counts in
-    this dialogue). Subclasses implement :meth:`_choose`.
+    understandable and the empty act was said instead), ``last_unknown`` (the user act's
+    ``(key, slot, value)`` pairs the tracker ignored), ``turns``, ``malformed`` and ``unknown``
+    (counts in this dialogue). Subclasses implement :meth:`_choose`.
     """
 
     kind = "agent"
@@ -98,15 +201,17 @@ class SystemAgent:
         self.last_action: int | None = None
         self.last_act: dict = {}
         self.last_malformed = False
+        self.last_unknown: list[tuple[str, str, str]] = []
         self.turns = 0
         self.malformed = 0
+        self.unknown = 0
 
     def respond(self, user_act: dict) -> dict:
         """Track ``user_act``, choose and track the system act, and return it (act format)."""
-        check_user_act(user_act)
-        # Own copy: the tracker keeps the act by reference.
-        act_in = {k: [[s, v] for s, v in pairs] for k, pairs in user_act.items()}
+        act_in = check_user_act(user_act)  # own copy: the tracker keeps the act by reference
         state = self.state
+        self.last_unknown = unknown_pairs(self.dst, state, act_in)
+        self.unknown += len(self.last_unknown)
         self.dst.update_user(state, act_in)
         obs = self.obs
         obs.fill(0)
@@ -222,35 +327,97 @@ def _policy_dims(state_dict: Mapping) -> tuple[int, int]:
             int(state_dict[f"{layers[-1]}.weight"].shape[0]))
 
 
-def load(policy_dir: Path, *, which: str = "best", db_dir: Path = DEFAULT_DB_DIR,
-         vocab_path: Path = DEFAULT_VOCAB,
-         normalizer: ValueNormalizer | None = None) -> PolicyAgent:
-    """The greedy agent of a training output (``<dir>/best.pt`` or ``last.pt``, or a .pt file).
+def find_root(start: Path) -> Path:
+    """The dpwa project root: ``start`` or the nearest parent holding ``dvc.yaml``."""
+    here = Path(start).resolve()
+    for d in (here, *here.parents):
+        if (d / "dvc.yaml").is_file():
+            return d
+    raise DpwaError(f"{start}: no dvc.yaml here or in a parent directory (pass root= the dpwa "
+                    "project directory, or db_dir= and vocab_path=)")
 
-    ``meta`` holds the checkpoint path, algorithm, frames and the metrics it was saved with.
+
+def _world_db(db_dir: Path, world: str | None) -> tuple[Database, str | None]:
+    """The DB with the route rule of ``world`` (None: dpwa's own, routes honoured)."""
+    db = load_database(db_dir)
+    if world is None:
+        return db, None
+    from dpwa_cli.sim.world import get_world
+
+    w = get_world(world, key="world")
+    return db.with_routes(w.honour_routes), w.name
+
+
+def load(path_or_name: str | Path, root: str | Path | None = None, world: str | None = None, *,
+         which: str = "best", db_dir: str | Path | None = None,
+         vocab_path: str | Path | None = None,
+         normalizer: ValueNormalizer | None = None) -> SystemAgent:
+    """An act-level agent: a training output (``models/policy/<pair>/seed<k>``, its ``best.pt``
+    or ``last.pt``, or any policy .pt file), ``"warm-start"`` (the supervised policy of the
+    pretrain stage) or ``"rule"`` (the hand-written rule system).
+
+    The DB (``data/raw/multiwoz/db``) and vocabulary (``data/vocab/actions.json``) are read from
+    the project root: ``root``, else the nearest directory holding ``dvc.yaml`` above the policy
+    (above the working directory for a name), so any working directory works; ``db_dir`` /
+    ``vocab_path`` override either. ``world`` (``"paper"`` | ``"convlab2"`` | None) picks that
+    world's DB route rule. ``meta`` records the checkpoint, algorithm, frames, saved metrics and
+    the files used.
     """
-    ckpt = resolve_checkpoint(Path(policy_dir), which)
-    vocab = _load_vocab(Path(vocab_path))
-    db = load_database(Path(db_dir))
+    name = str(path_or_name) if isinstance(path_or_name, str) and path_or_name in NAMES else None
+    base = Path(root) if root is not None else None
+    if base is not None and not (base / "dvc.yaml").is_file():
+        raise DpwaError(f"root {str(root)!r}: expected the dpwa project directory (with dvc.yaml)")
+
+    def project() -> Path:
+        nonlocal base
+        if base is None:
+            base = find_root(Path.cwd() if name else Path(path_or_name).parent
+                             if Path(path_or_name).is_file() else Path(path_or_name))
+        return base
+
+    if name is None and not Path(path_or_name).exists():
+        raise DpwaError(f"{path_or_name}: policy directory or checkpoint not found (expected a "
+                        f"training output, or one of {', '.join(NAMES)})")
+    db_path = Path(db_dir) if db_dir is not None else project() / DEFAULT_DB_DIR
+    db, world_name = _world_db(db_path, world)
+    if name == "rule":
+        agent: SystemAgent = RuleAgent(db, normalizer=normalizer)
+        agent.meta = {"algorithm": "rule", "db_dir": str(db_path), "world": world_name}
+        return agent
+    if name == "warm-start":
+        ckpt = project() / WARM_START
+        if not ckpt.is_file():
+            raise DpwaError(f"{ckpt}: no warm-start policy (run `dvc repro pretrain`)")
+    else:
+        ckpt = resolve_checkpoint(Path(path_or_name), which)
+    vpath = Path(vocab_path) if vocab_path is not None else project() / DEFAULT_VOCAB
+    vocab = _load_vocab(vpath)
     policy, payload = load_policy(ckpt)
     n_in, n_out = _policy_dims(payload["state_dict"])
     if n_out != len(vocab):
-        raise DpwaError(f"{ckpt}: policy has {n_out} actions but {vocab_path} has {len(vocab)}")
+        raise DpwaError(f"{ckpt}: policy has {n_out} actions but {vpath} has {len(vocab)}")
     if n_in != STATE_DIM:
         raise DpwaError(f"{ckpt}: policy reads {n_in}-bit states, expected {STATE_DIM}")
     agent = PolicyAgent(policy, vocab, db, normalizer=normalizer,
                         name=str(payload.get("algorithm", "policy")))
     agent.meta = {"checkpoint": str(ckpt), "algorithm": payload.get("algorithm"),
-                  "frames": payload.get("frames"), "metrics": dict(payload.get("metrics") or {})}
+                  "frames": payload.get("frames"), "metrics": dict(payload.get("metrics") or {}),
+                  "db_dir": str(db_path), "vocab": str(vpath), "world": world_name}
     return agent
 
 
-def load_rule(db_dir: Path = DEFAULT_DB_DIR, *, vocab_path: Path | None = None,
+def load_rule(db_dir: str | Path | None = None, *, root: str | Path | None = None,
+              world: str | None = None, vocab_path: str | Path | None = None,
               normalizer: ValueNormalizer | None = None) -> RuleAgent:
-    """The rule agent over the DB in ``db_dir`` (projected onto ``vocab_path`` when given)."""
+    """The rule agent over the DB in ``db_dir`` (default: the project root's, as :func:`load`),
+    projected onto ``vocab_path`` when given; ``load("rule", ...)`` without the projection."""
+    if db_dir is None:
+        base = Path(root) if root is not None else find_root(Path.cwd())
+        db_dir = base / DEFAULT_DB_DIR
     vocab = _load_vocab(Path(vocab_path)) if vocab_path is not None else None
-    agent = RuleAgent(load_database(Path(db_dir)), normalizer=normalizer, vocab=vocab)
-    agent.meta = {"algorithm": "rule"}
+    db, world_name = _world_db(Path(db_dir), world)
+    agent = RuleAgent(db, normalizer=normalizer, vocab=vocab)
+    agent.meta = {"algorithm": "rule", "db_dir": str(db_dir), "world": world_name}
     return agent
 
 
@@ -268,17 +435,18 @@ def converse(agent: SystemAgent, user: SimResources | Database, goal: Goal | Non
     system entries also carry ``"action"`` (``agent.last_action``). The metrics are
     :class:`~dpwa_cli.sim.session.EpisodeMetrics`' fields plus ``episode_seed``.
     """
-    if isinstance(user, SimResources):
-        db, normalizer = user.db, user.normalizer
-        goals = [goal] if goal is not None else user.goals
-    elif isinstance(user, Database):
+    world = None
+    if isinstance(user, Database):
         if goal is None:
             raise DpwaError("converse: a goal is needed when the user world is a bare Database")
         db, normalizer, goals = user, None, [goal]
+    elif all(hasattr(user, k) for k in ("db", "normalizer", "goals")):  # SimResources
+        db, normalizer, world = user.db, user.normalizer, getattr(user, "world", None)
+        goals = [goal] if goal is not None else user.goals
     else:
         raise DpwaError(f"converse: expected SimResources or Database, got {type(user).__name__}")
-    session = DialogueSession(db, None, None, goals, SessionConfig(max_turn=max_turn, record=True),
-                              normalizer=normalizer)
+    config = SessionConfig(max_turn=max_turn, record=True, world=world)
+    session = DialogueSession(db, None, None, goals, config, normalizer=normalizer)
     session.reset(int(seed))
     agent.reset()
     while not session.done:
@@ -292,6 +460,7 @@ def converse(agent: SystemAgent, user: SimResources | Database, goal: Goal | Non
 
 
 __all__ = [
-    "CHECKPOINTS", "PolicyAgent", "RuleAgent", "SystemAgent", "check_user_act", "converse",
-    "load", "load_database", "load_rule", "resolve_checkpoint",
+    "CHECKPOINTS", "NAMES", "PolicyAgent", "RuleAgent", "SystemAgent", "check_user_act",
+    "converse", "find_root", "load", "load_database", "load_rule", "resolve_checkpoint",
+    "unknown_pairs",
 ]

@@ -45,7 +45,7 @@ from dpwa_cli.multiwoz.dst import ValueNormalizer
 from dpwa_cli.multiwoz.evaluator import HumanReward
 from dpwa_cli.multiwoz.goals import GoalModel, goals_from_split, load_goal_model
 from dpwa_cli.multiwoz.state import STATE_DIM
-from dpwa_cli.sim import ENV_ID  # noqa: F401  (registered there)
+from dpwa_cli.sim import ENV_ID, register_env  # noqa: F401  (ENV_ID re-exported)
 from dpwa_cli.sim.session import (
     SUCCESS_CRITERIA,
     DialogueSession,
@@ -59,6 +59,7 @@ DEFAULT_DB_DIR = "data/raw/multiwoz/db"
 DEFAULT_VOCAB = "data/vocab/actions.json"
 DEFAULT_GOAL_MODEL = "data/goals/goal_model.json"
 _SEED_BOUND = 2**63 - 1
+register_env()  # gym.make(ENV_ID) works once this module is imported
 
 
 @dataclass(frozen=True)
