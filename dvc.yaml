@@ -78,11 +78,14 @@ stages:
       - stages/goals.py
       - data/raw/multiwoz
       - dpwa_cli/multiwoz/goals.py
+      - dpwa_cli/multiwoz/goal_models.py
     params:
       - data.split_map
       - data.split_maps
     outs:
-      - data/goals/goal_model.json
+      - data/goals/convlab1.json
+      - data/goals/convlab2.json
+      - data/goals/corpus.json
 
   autoencoder:
     foreach: [vae, ae]

@@ -3,7 +3,10 @@
 ``manifest.json`` (beside this module) lists every file with its URL pinned to a commit and its
 sha256. Checksum policy: a pinned file must match or the fetch fails; an unpinned file
 (``"sha256": null``; today only ``train.json.zip``, which the mirror lacks) is accepted, and its
-computed hash is printed as a warning and recorded in ``<dest>/SHA256SUMS``.
+computed hash is printed as a warning and recorded in ``<dest>/SHA256SUMS``. A *mirror-only*
+file (``"origin": null, "url": null``: the two goal-model JSON files, conversions of ConvLab's
+pickles that no public URL serves) must be pinned and is always copied from the mirror, also
+when the source is ``url``.
 
 The whole destination is built in a temporary directory beside it and renamed into place at the
 end, so a failed fetch (missing file, bad checksum, network error) leaves ``dest`` as it was.
@@ -39,7 +42,9 @@ from dpwa_cli.multiwoz.ontology import DOMAINS
 MANIFEST_PATH = Path(__file__).with_name("manifest.json")
 SOURCES: tuple[str, ...] = ("mirror", "url")
 DB_FILES: tuple[str, ...] = tuple(f"db/{domain}_db.json" for domain in DOMAINS)
-AUX_FILES: tuple[str, ...] = ("da_slot_cnt.json",)
+# The goal-model JSON files (mirror-only; dpwa_cli.multiwoz.goal_models.GOAL_MODEL_FILES).
+GOAL_MODEL_FILES: tuple[str, ...] = ("goal_model_convlab1.json", "goal_model_convlab2.json")
+AUX_FILES: tuple[str, ...] = ("da_slot_cnt.json", *GOAL_MODEL_FILES)
 
 _CHUNK = 1 << 20
 
@@ -49,9 +54,9 @@ class ManifestEntry:
     """One file of the manifest: where it goes, where it comes from, what it must hash to."""
 
     path: str  # relative path inside the destination, e.g. "db/hotel_db.json"
-    origin: str  # key into Manifest.origins (the pinned repository)
-    url: str  # full public URL, == origins[origin] + path
-    sha256: str | None  # None: unpinned, accepted with a warning
+    origin: str | None  # key into Manifest.origins (the pinned repository); None: mirror-only
+    url: str | None  # full public URL, == origins[origin] + path; None: mirror-only
+    sha256: str | None  # None: unpinned, accepted with a warning (never for mirror-only files)
 
 
 @dataclass(frozen=True)
@@ -76,7 +81,8 @@ class FetchConfig:
 
 
 def required_files(splits: SplitMap) -> list[str]:
-    """The manifest files a pipeline with this split map needs: its splits, counts and the DBs."""
+    """The manifest files a pipeline with this split map needs: its splits, the act counts, the
+    two goal models and the DBs."""
     return [*splits.files(), *AUX_FILES, *DB_FILES]
 
 
@@ -112,6 +118,12 @@ def _manifest_entry(path: Path, origins: dict, rel: str, entry: object) -> Manif
     if not isinstance(entry, dict):
         raise DpwaError(f"{where}: expected an object with origin, url, sha256")
     origin, url, sha = entry.get("origin"), entry.get("url"), entry.get("sha256")
+    if origin is None and url is None:  # mirror-only: no public URL serves this file
+        if not (isinstance(sha, str) and len(sha) == 64
+                and all(c in "0123456789abcdef" for c in sha)):
+            raise DpwaError(f"{where}.sha256: a mirror-only file (origin and url null) must be "
+                            f"pinned to 64 lower-case hex digits, got {sha!r}")
+        return ManifestEntry(path=rel, origin=None, url=None, sha256=sha)
     if origin not in origins:
         raise DpwaError(f"{where}.origin: expected one of {', '.join(origins)}, got {origin!r}")
     if url != origins[origin] + rel:
@@ -143,7 +155,9 @@ def fetch(
             target = tmp / entry.path
             target.parent.mkdir(parents=True, exist_ok=True)
             meter = _Meter(bar, entry.path)
-            if config.source == "mirror":
+            if entry.url is None:
+                actual = _copy(_mirror_for(entry, config), entry.path, target, meter)
+            elif config.source == "mirror":
                 assert config.mirror_dir is not None
                 actual = _copy(Path(config.mirror_dir), entry.path, target, meter)
             else:
@@ -182,8 +196,18 @@ def _check_config(config: FetchConfig, manifest: Manifest) -> None:
             )
 
 
+def _mirror_for(entry: ManifestEntry, config: FetchConfig) -> Path:
+    """The mirror a mirror-only entry is copied from, whatever the source."""
+    mirror = config.mirror_dir
+    if mirror is None or not Path(mirror).is_dir():
+        raise DpwaError(f"{entry.path}: mirror-only file (no public URL serves it), and the "
+                        f"mirror directory {mirror} is not available")
+    return Path(mirror)
+
+
 def _url(manifest: Manifest, entry: ManifestEntry, base_urls: dict[str, str] | None) -> str:
     """The entry's pinned URL, or the same path under an overridden base URL."""
+    assert entry.url is not None and entry.origin is not None
     base = (base_urls or {}).get(entry.origin)
     if base is None:
         return entry.url
