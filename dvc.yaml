@@ -83,9 +83,7 @@ stages:
       - data.split_map
       - data.split_maps
     outs:
-      - data/goals/convlab1.json
-      - data/goals/convlab2.json
-      - data/goals/corpus.json
+      - data/goals            # convlab1.json, convlab2.json, corpus.json
 
   autoencoder:
     foreach: [vae, ae]
@@ -140,10 +138,12 @@ stages:
       - stages/pretrain.py
       - dpwa_cli/agents
       - data/vocab
-      - data/goals/goal_model.json
+      - data/goals
       - data/raw/multiwoz
     params:
       - base.seed
+      - train.world
+      - goals.model
       - pretrain
       - ppo
       - gail

@@ -331,10 +331,15 @@ def test_real_manifest_is_complete_and_pinned() -> None:
         "val.json.zip",
         "test.json.zip",
         "da_slot_cnt.json",
+        "goal_model_convlab1.json",
+        "goal_model_convlab2.json",
         *DB_FILES,
     ]
     assert set(required_files(splits.SplitMap())) == set(parsed.files)
     for rel, entry in parsed.files.items():
+        if entry.url is None:  # mirror-only conversions (the goal models as JSON)
+            assert rel.startswith("goal_model_") and entry.sha256 is not None
+            continue
         assert entry.url.startswith("https://raw.githubusercontent.com/")
         commit = (
             "a04582a77537c1a706fbf64715baa9ad0be1301a"
@@ -369,6 +374,8 @@ def test_split_map_defaults_and_mirror_profile() -> None:
         "val.json.zip",
         "test.json.zip",
         "da_slot_cnt.json",
+        "goal_model_convlab1.json",
+        "goal_model_convlab2.json",
         *DB_FILES,
     ]
 
@@ -450,7 +457,8 @@ def test_fetch_real_mirror_profile(tmp_path: Path) -> None:
         source="mirror", mirror_dir=MIRROR, files=required_files(splits.MIRROR_SPLITS)
     )
     hashes = fetch(out, config, progress=False)
-    assert list(hashes) == ["val.json.zip", "test.json.zip", "da_slot_cnt.json", *DB_FILES]
+    assert list(hashes) == ["val.json.zip", "test.json.zip", "da_slot_cnt.json", "goal_model_convlab1.json",
+                            "goal_model_convlab2.json", *DB_FILES]
     assert len(load_split(out / "val.json.zip")) == 999
     assert len(load_split(out / "test.json.zip")) == 1000
 
@@ -469,9 +477,10 @@ def test_stage_fetches_mirror_profile(tmp_path: Path, monkeypatch, capsys) -> No
     params = _params(tmp_path / "repo", data)
     out = tmp_path / "raw" / "multiwoz"
     assert stage.main(["--params", str(params), "--out", str(out), "--no-progress"]) == 0
-    expected = ["val.json.zip", "test.json.zip", "da_slot_cnt.json", *DB_FILES]
+    expected = ["val.json.zip", "test.json.zip", "da_slot_cnt.json", "goal_model_convlab1.json",
+                            "goal_model_convlab2.json", *DB_FILES]
     assert [line.split()[1] for line in (out / "SHA256SUMS").read_text().splitlines()] == expected
-    assert "fetched 10 files" in capsys.readouterr().out
+    assert "fetched 12 files" in capsys.readouterr().out
 
     monkeypatch.setenv("DPWA_MIRROR", str(MIRROR))
     params = _params(tmp_path / "repo", {**data, "mirror_dir": "nowhere"})

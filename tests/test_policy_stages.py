@@ -47,14 +47,15 @@ def built(tmp_path_factory, mirror_dir: Path):
         raw = Path("data/raw/multiwoz")
         raw.mkdir(parents=True)
         (raw / "db").symlink_to(mirror_dir / "db")
-        for name in ("val.json.zip", "test.json.zip"):
+        for name in ("val.json.zip", "test.json.zip", "goal_model_convlab1.json",
+                     "goal_model_convlab2.json"):
             (raw / name).symlink_to(mirror_dir / name)
         p = tiny_params()
         (work / "params.yaml").write_text(yaml.safe_dump(p))
         preprocess.run(p, raw, Path("data/processed"), Path("metrics/preprocess.json"), progress=False)
         vocab.run(p, Path("data/processed"), raw, Path("data/vocab"), Path("metrics/preprocess.json"),
                   Path("metrics/data.json"))
-        goals.run(p, raw, Path("data/goals/goal_model.json"))
+        goals.run_all(p, raw, Path("data/goals"))
         for kind in ("vae", "ae"):
             autoencoder.run(p, kind, Path("data/processed/train.parquet"),
                             Path("data/processed/val.parquet"), Path(f"models/autoencoder/{kind}.pt"),

@@ -57,7 +57,7 @@ from dpwa_cli.sim.world import World, get_world
 
 DEFAULT_DB_DIR = "data/raw/multiwoz/db"
 DEFAULT_VOCAB = "data/vocab/actions.json"
-DEFAULT_GOAL_MODEL = "data/goals/goal_model.json"
+DEFAULT_GOAL_MODEL = "data/goals/convlab1.json"  # the paper world's goal model
 _SEED_BOUND = 2**63 - 1
 register_env()  # gym.make(ENV_ID) works once this module is imported
 
