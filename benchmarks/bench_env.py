@@ -8,10 +8,12 @@ encoding, decoding (random policy) and the evaluator included. Policies:
 
 Each is timed one dialogue at a time (the session, and for random also the Gymnasium env) and
 batched (BatchedSessions / VectorMultiWozEnv), after a warm-up that fills the memo caches.
-Everything is built in memory from the mirror: DB, vocabulary counted on val, goal model of val
-goals. DESIGN §5 target: >= 3,000 turns/s for the random policy.
+Everything is built in memory from the mirror: DB, the paper's vocabulary (ConvLab's
+da_slot_cnt counts) and the world's goal model (``--world paper``: the paper's ConvLab-1 model and
+route-ignoring DB; ``convlab2``: ConvLab-2's; ``dpwa``: dpwa's own rules with a goal model of the
+val goals). DESIGN §5 target: >= 3,000 turns/s for the random policy (issue 9: >= 10,000).
 
-    python benchmarks/bench_env.py [--dialogues 1000] [--batch 64] [--profile]
+    python benchmarks/bench_env.py [--world paper|convlab2|dpwa] [--dialogues 1000] [--batch 64]
 """
 
 from __future__ import annotations
@@ -28,8 +30,9 @@ from rich.console import Console
 from rich.table import Table
 
 from dpwa_cli.data.convlab import load_split
-from dpwa_cli.multiwoz.actions import build_vocab, counts_from_dialogues
+from dpwa_cli.multiwoz.actions import build_vocab, counts_from_da_slot_cnt
 from dpwa_cli.multiwoz.db import Database
+from dpwa_cli.multiwoz.goal_models import GOAL_MODEL_FILES, read_convlab_goal_model
 from dpwa_cli.multiwoz.goals import estimate_goal_model
 from dpwa_cli.sim.env import MultiWozEnv, SimResources
 from dpwa_cli.sim.rule_policy import RulePolicy
@@ -43,15 +46,19 @@ from dpwa_cli.sim.session import (
     run_episode,
 )
 from dpwa_cli.sim.vector import BatchedSessions, VectorMultiWozEnv
+from dpwa_cli.sim.world import get_world
 
 MIRROR = Path(__file__).resolve().parents[2] / "shared/multiwoz"
 
 
-def build(mirror: Path) -> SimResources:
-    val = load_split(mirror / "val.json.zip")
+def build(mirror: Path, world: str = "paper") -> SimResources:
     db = Database.load(mirror / "db")
-    return SimResources.build(db, build_vocab(counts_from_dialogues(val)),
-                              estimate_goal_model(val))
+    vocab = build_vocab(counts_from_da_slot_cnt(mirror / "da_slot_cnt.json"))
+    if world == "dpwa":
+        return SimResources.build(db, vocab, estimate_goal_model(load_split(mirror / "val.json.zip")))
+    w = get_world(world, "--world")
+    goals = read_convlab_goal_model(mirror / GOAL_MODEL_FILES[w.goal_model], w.goal_model)
+    return SimResources.build(db, vocab, goals, world=w)
 
 
 def single(res: SimResources, policy: str, seeds: list[int]) -> tuple[float, list[EpisodeMetrics]]:
@@ -129,6 +136,7 @@ def vector_env(res: SimResources, width: int, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mirror", type=Path, default=MIRROR)
+    parser.add_argument("--world", choices=("paper", "convlab2", "dpwa"), default="paper")
     parser.add_argument("--dialogues", type=int, default=1000)
     parser.add_argument("--batch", type=int, default=64)
     parser.add_argument("--profile", action="store_true", help="cProfile the single runs")
@@ -136,7 +144,7 @@ def main() -> None:
     console = Console(width=max(Console().width, 150))
 
     t = time.perf_counter()
-    res = build(args.mirror)
+    res = build(args.mirror, args.world)
     console.print(f"built DB, vocabulary ({len(res.vocab)}) and goal model in "
                   f"{time.perf_counter() - t:.2f} s")
     warm = episode_seeds(10_000, 300)
