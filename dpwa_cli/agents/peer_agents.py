@@ -7,7 +7,8 @@ interface. Each factory builds the agent in one world's DB (DESIGN §3 "Worlds")
 * :func:`rule_paper`: the rule system in the paper's world (train routes ignored, as the paper's
   DB query; bookings said so that the paper's evaluator credits them);
 * :func:`rule_convlab2`: the rule system in ConvLab-2's world (routes honoured);
-* :func:`policy`: a trained policy (``DPWA_POLICY_DIR``) in the world named by ``DPWA_WORLD``.
+* :func:`policy`: a trained policy (``DPWA_POLICY_DIR``) in the world named by ``DPWA_WORLD``
+  (:func:`rule`: the rule system there).
 
 The DB directory is ``DPWA_DB_DIR`` if set, else the repository's ``data/raw/multiwoz/db`` when
 it exists, else ``../shared/multiwoz/db`` next to the repository; both are found from this file,
@@ -19,12 +20,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from dpwa_cli.agents.system_agent import SystemAgent, load, load_rule
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.sim.world import get_world
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DB_ENV, POLICY_ENV, WORLD_ENV = "DPWA_DB_DIR", "DPWA_POLICY_DIR", "DPWA_WORLD"
+VOCAB_ENV = "DPWA_VOCAB"
 
 
 def db_dir() -> Path:
@@ -44,53 +46,40 @@ def db_dir() -> Path:
     raise DpwaError(f"{local}: database directory not found (nor {shared}); set {DB_ENV}")
 
 
-_DBS: dict[tuple[str, bool], Database] = {}
+def _world() -> str:
+    """``$DPWA_WORLD`` (default ``paper``), checked."""
+    return get_world(os.environ.get(WORLD_ENV, "paper"), WORLD_ENV).name
 
 
-def world_db(world: str) -> Database:
-    """The DB of world ``world`` (its train-route rule), loaded once per process."""
-    honour = get_world(world, WORLD_ENV).honour_routes
-    path = db_dir()
-    key = (str(path), honour)
-    db = _DBS.get(key)
-    if db is None:
-        db = _DBS[key] = Database.load(path, honour_routes=honour)
-    return db
-
-
-def _rule(world: str):
-    from dpwa_cli.agents.system_agent import RuleAgent
-
-    agent = RuleAgent(world_db(world), name=f"rule-{world}")
-    agent.meta = {"algorithm": "rule", "world": world}
-    return agent
-
-
-def rule_paper():
+def rule_paper() -> SystemAgent:
     """The rule system in the paper's world (route-ignoring DB)."""
-    return _rule("paper")
+    return load_rule(db_dir(), world="paper")
 
 
-def rule_convlab2():
+def rule_convlab2() -> SystemAgent:
     """The rule system in ConvLab-2's world (routes honoured)."""
-    return _rule("convlab2")
+    return load_rule(db_dir(), world="convlab2")
 
 
-def policy():
-    """The trained policy in ``$DPWA_POLICY_DIR`` (best.pt), in world ``$DPWA_WORLD``
-    (default ``paper``); the vocabulary is the repo's ``data/vocab/actions.json``."""
-    from dpwa_cli.agents.system_agent import DEFAULT_VOCAB, load
+def rule() -> SystemAgent:
+    """The rule system in the world named by ``$DPWA_WORLD`` (default ``paper``)."""
+    return load_rule(db_dir(), world=_world())
 
+
+def policy() -> SystemAgent:
+    """The trained policy ``$DPWA_POLICY_DIR`` (a training output or .pt file; relative paths
+    from the working directory, else from the repository) in world ``$DPWA_WORLD`` (default
+    ``paper``), with the vocabulary ``$DPWA_VOCAB`` (default: the repository's
+    ``data/vocab/actions.json``) and the DB of :func:`db_dir`."""
     pdir = os.environ.get(POLICY_ENV)
     if not pdir:
         raise DpwaError(f"{POLICY_ENV}: set it to a trained policy directory "
-                        "(models/policy/<pair>/seed<k>/)")
-    world = os.environ.get(WORLD_ENV, "paper")
-    get_world(world, WORLD_ENV)
+                        "(models/policy/<pair>/seed<k>/) or a policy .pt file")
     path = Path(pdir)
-    if not path.is_absolute():
+    if not path.is_absolute() and not path.exists():
         path = REPO_ROOT / path
-    return load(path, db_dir=db_dir(), vocab_path=REPO_ROOT / DEFAULT_VOCAB)
+    vocab = os.environ.get(VOCAB_ENV) or None
+    return load(path, root=REPO_ROOT, world=_world(), db_dir=db_dir(), vocab_path=vocab)
 
 
-__all__ = ["db_dir", "policy", "rule_convlab2", "rule_paper", "world_db"]
+__all__ = ["db_dir", "policy", "rule", "rule_convlab2", "rule_paper"]

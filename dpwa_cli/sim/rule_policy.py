@@ -12,7 +12,8 @@ names it):
 * a *commit* instead -> ``<Domain>-Inform`` the name (train: id) alone, without the number of
   choices: once the user said it takes any of them (``Inform(Choice=any)``, tracked in
   ``state.choice_any``), or when the offer would repeat the domain's previous offer word for
-  word (the user keeps not choosing), so no offer is ever made twice in a row;
+  word (the user keeps not choosing); a commit that would repeat the previous one also says
+  ``general-reqmore``, so no offer is ever made twice in a row;
 * booking slots informed (hotel, restaurant, train) -> ``Booking-Request`` the missing ones
   (once each), then the booking: ``Booking-Book Ref``, the Ref being the row's 8-digit index
   (``db.booking_ref``). The booked domain is ``cur_domain``, which the user's own inform just
@@ -73,6 +74,11 @@ ASK_SLOTS: dict[str, tuple[str, ...]] = {
     "train": ("departure", "destination", "day", "leaveAt"),
 }
 _NAMED = frozenset({"hotel", "restaurant", "attraction"})
+# How an entity is offered: with the number of choices, committed (name alone), committed and
+# "anything else?"; _AGAIN is the stage after the same offer in the same domain, so two
+# consecutive offers of one entity are never the same act.
+_OFFER, _COMMIT, _COMMIT_MORE = 0, 1, 2
+_AGAIN = {_OFFER: _COMMIT, _COMMIT: _COMMIT_MORE, _COMMIT_MORE: _COMMIT}
 _BOOKING_SLOTS = {d: frozenset(s) for d, s in BOOK_SLOTS.items()}
 
 
@@ -106,8 +112,8 @@ class RulePolicy:
         self.ask_above = ask_above
         self.vocab = vocab
         self._asked: set[tuple[str, str]] = set()
-        # domain -> (row, number of matches) of the last offer made there
-        self._offered: dict[str, tuple[int, int]] = {}
+        # domain -> ((row, number of matches), stage) of the last offer made there
+        self._offered: dict[str, tuple[tuple[int, int], int]] = {}
         self._entries: tuple[frozenset[str], ...] = ()
         self._by_atom: dict[str, tuple[int, ...]] = {}
         self._memo: dict[tuple[tuple[str, ...], frozenset[str]], int | None] = {}
@@ -225,14 +231,21 @@ class RulePolicy:
                 out.add("Booking-Book", "Ref", booking_ref(row))
             return
         offer = (row, choice)
-        commit = domain in state.choice_any or self._offered.get(domain) == offer
-        self._offered[domain] = offer
+        prev = self._offered.get(domain)
+        if prev is not None and prev[0] == offer:
+            stage = _AGAIN[prev[1]]
+        else:
+            stage = _COMMIT if domain in state.choice_any else _OFFER
+        self._offered[domain] = (offer, stage)
+        commit = stage != _OFFER
         if not commit:
             out.add(key, "Choice", str(choice))
         if domain == "train":
             out.add(key, "Id", str(rec.get("trainID", "none")), essential=commit)
         else:
             out.add(key, "Name", str(rec.get("name", "none")), essential=commit)
+        if stage == _COMMIT_MORE:
+            out.add("general-reqmore", "none", "none")
         if self.ask_above is not None and choice > self.ask_above:
             semi = state.belief[domain]["semi"]
             for s in ASK_SLOTS.get(domain, ()):
