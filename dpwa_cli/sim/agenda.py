@@ -76,6 +76,12 @@ class AgendaConfig:
     same_ref_p: float = 0.0     # ConvLab-2: chance a repeated value is said as "the same ..."
     paper_compat: bool = False  # the paper's user quirks that change what a policy experiences
 
+    @property
+    def convlab2_user(self) -> bool:
+        """Whether the user is ConvLab-2's (:class:`Convlab2AgendaUser`): on with any of its three
+        switches, so a world turns its whole user on through them."""
+        return not self.paper_compat and (self.choice_any or self.notbook or self.same_ref_p > 0)
+
 
 class _DomainGoal:
     """The mutable per-domain goal the agenda works on (a private copy of the Goal's spec).
@@ -178,12 +184,15 @@ _REQUEST = {d: f"{d}-request" for d in USR_DA}
 class AgendaUser:
     """The simulated user: ``reset`` with a goal, then ``respond`` to each system act.
 
-    With ``config.paper_compat`` the instance is a :class:`PaperAgendaUser` (the paper's user).
+    With ``config.paper_compat`` the instance is a :class:`PaperAgendaUser` (the paper's user),
+    with ``config.convlab2_user`` a :class:`Convlab2AgendaUser` (ConvLab-2's).
     """
 
     def __new__(cls, db: Database | None = None, config: AgendaConfig | None = None):
         if cls is AgendaUser and config is not None and config.paper_compat:
             cls = PaperAgendaUser
+        elif cls is AgendaUser and config is not None and config.convlab2_user:
+            cls = Convlab2AgendaUser
         return super().__new__(cls)
 
     # Per domain, the inform slots that pop as one booking run (and are not "info").
@@ -860,3 +869,486 @@ def _paper_incomplete(g: _DomainGoal) -> bool:
     if g.needs_book and not g.booked:
         return True
     return any(v is None or v in _PAPER_NOT_SURE for v in g.reqt.values())
+
+
+# --- ConvLab-2's user (the convlab2 world: choice_any, notbook, same_ref_p) ---------------------
+
+# ConvLab-2's booking slots, the same for every domain (train ``day`` included).
+_CL2_BOOK_SLOTS: frozenset[str] = frozenset({"people", "day", "stay", "time"})
+# Reqt values ConvLab-2's user still counts as unknown (quoted ones count as heard).
+_CL2_NOT_SURE: frozenset[str] = frozenset({"?", "dontcare", "none", "no"})
+_CL2_OFFER: frozenset[str] = frozenset({"inform", "recommend", "offerbook", "offerbooked"})
+# Choice values that do not make the user say "any of them" (0 is read as a NoOffer).
+_CL2_ONE_CHOICE: frozenset[str] = frozenset({"0", "zero", "1", "one"})
+_CL2_NO_CHOICE: frozenset[str] = frozenset({"0", "zero"})
+# Places a taxi can go to or come from, and domains whose user acts move cur_domain.
+_CL2_PLACES: frozenset[str] = frozenset({"attraction", "hotel", "restaurant", "police",
+                                         "hospital"})
+_CL2_USER_DOMAINS: frozenset[str] = frozenset({"attraction", "hotel", "restaurant", "taxi",
+                                               "train"})
+_NONE = "none"
+_CHOICE_ANY = ("choice", "any")
+_NOTBOOK = ("NotBook", "none")
+# Output pairs kept although the slot has no user abbreviation.
+_CL2_SPECIAL_OUT: dict[tuple[str, str], list[str]] = {
+    (_NONE, _NONE): [_NONE, _NONE], _CHOICE_ANY: ["Choice", "any"], _NOTBOOK: ["NotBook", "none"],
+}
+
+
+def _cl2_time(value: str) -> int | None:
+    """``H:M`` as ConvLab-2 reads it (hours * 100 + minutes), None when it cannot."""
+    parts = value.split(":")
+    try:
+        return int(parts[0]) * 100 + int(parts[1])
+    except (ValueError, IndexError):
+        return None
+
+
+def _cl2_wrong(slot: str, goal: str, offered: str) -> bool:
+    """ConvLab-2's ``check_constraint`` for a real-info slot: times time-aware (unreadable: not
+    wrong), other values compared loosely (its user reads offers through a value matcher)."""
+    if slot == "arriveBy" or slot == "leaveAt":
+        g, o = _cl2_time(goal), _cl2_time(offered)
+        if g is None or o is None:
+            return False
+        return g < o if slot == "arriveBy" else g > o
+    return goal != offered and _loose(goal) != _loose(offered)
+
+
+def _differs(goal: str, offered: str) -> bool:
+    return goal != offered and _loose(goal) != _loose(offered)
+
+
+_SAME_REF: frozenset[str] = frozenset({"people", "day", "area", "pricerange"})
+
+
+def _same_ref(slot: str, diaact: str) -> str:
+    """ConvLab-2's "the same ..." wording of ``slot`` for an item pushed as ``diaact``."""
+    if slot == "people":
+        return "the same"
+    if slot == "day":
+        return "the same day"
+    domain = diaact.partition("-")[0]
+    if slot == "pricerange":
+        return f"in the same price range as the {domain}"
+    return f"same area as the {domain}"
+
+
+class _Cl2DomainGoal(_DomainGoal):
+    """A domain goal with ConvLab-2's view of the failing sets: while ``fail_info`` (or
+    ``fail_book``) is unused, only it is checked and said; a NoOffer/NoBook retires it."""
+
+    __slots__ = ("fi", "fb")
+
+    def __init__(self, spec: dict) -> None:
+        super().__init__(spec)
+        self.fi = _clean(spec.get("fail_info"))
+        self.fb = _clean(spec.get("fail_book"))
+
+
+class Convlab2AgendaUser(AgendaUser):
+    """ConvLab-2's agenda user (``policy_agenda_multiwoz.py``), where it changes what a system
+    meets. :class:`AgendaUser` builds one when ``config.convlab2_user`` is on.
+
+    Differences from :class:`AgendaUser`:
+
+    * each domain's opening inform carries ``["none", "none"]`` (one of the 4 slots a turn);
+    * slot-less system acts are heard (an act with no pairs is read as ``["none", "none"]``, as
+      the judge harness sends it); ``Choice=0`` is read as ``<Domain>-NoOffer``; offered values
+      pass the DB value matcher; ``cur_domain`` is the last *goal* domain of a system act, or
+      of the user's own act (police/hospital excepted);
+    * a NoOffer ends the dialogue whenever the domain has requests and no unused fail_info
+      (answered or not); any ``*-NoBook`` goes to ``cur_domain`` and ends it whenever that domain
+      has a booking and no unused fail_book; ``<Domain>-Book`` is ignored;
+    * ``Booking-Book``/``<Domain>-OfferBooked`` whose slots contradict nothing books the domain
+      (no Ref needed, no thank-you); info is checked time-aware, fail_info/book slots with ``!=``;
+    * a requested slot the goal lacks is always answered ``dontcare``; a taxi endpoint is the
+      earlier place's name, else "the <domain>";
+    * after reacting, the next incomplete domain's requests/booking slots are pushed (even on
+      top of a fresh answer); booking slots are people/day/stay/time in every domain;
+    * ``choice_any``: an inform/select with Choice other than 0/1 pushes ``Inform(Choice=any)``,
+      dropped again when the same act names an entity; ``notbook``: any ``Booking-*`` act while
+      ``cur_domain`` books nothing pushes ``Inform(NotBook=none)`` (ConvLab-2's OfferBook branch
+      tests a lower-cased key against "OfferBook" and never fires); ``same_ref_p``: pushing a
+      people/day/area/pricerange value already on the agenda turns each earlier item with it,
+      with that chance, into "the same" / "the same day" / "same area as the <domain>" / "in the
+      same price range as the <domain>" (<domain> of the new item);
+    * a turn whose pairs all lack a user abbreviation is dropped and the next one popped; when
+      every item pushed this turn is ``dontcare`` the pop takes up to ``initiative`` items.
+    """
+
+    def __init__(self, db: Database, config: AgendaConfig | None = None) -> None:
+        super().__init__(db, config)
+        self._book_slots = {d: _CL2_BOOK_SLOTS for d in USR_DA}
+        self._match = _ValueMatcher(db)
+        self._same_p = self.config.same_ref_p
+
+    # --- the dialogue -------------------------------------------------------------------------
+
+    def reset(self, goal: Goal, rng: random.Random) -> dict:
+        """Start a dialogue for ``goal``; return the user's opening act."""
+        self.goal = goal
+        self._rng = rng
+        self._domains = [d for d in goal.domains if d in _REAL and d in goal.spec]
+        if not self._domains:
+            raise DpwaError("goal: expected at least one real domain in goal.domains")
+        self._goals = goals = {d: _Cl2DomainGoal(goal.spec[d]) for d in self._domains}
+        self.done = False
+        self.complete = False
+        self.malformed = 0
+        self.cur_domain = None
+        self._stack = [_BYE]
+        for d in reversed(self._domains):
+            g = goals[d]
+            items = list((g.fi or g.info).items())
+            rng.shuffle(items)
+            diaact = _INFORM[d]
+            for slot, value in items:
+                self._push(diaact, slot, value)
+            self._push(diaact, _NONE, _NONE)
+        self._turn = 2
+        self._push_num = 0
+        self._cl2_next_incomplete()
+        self._finish_turn()
+        return self._pop()
+
+    def respond(self, system_act: dict) -> dict:
+        """React to ``system_act`` as ConvLab-2's user does and return the next user act."""
+        if self.done:
+            raise DpwaError("agenda: respond() called after the user ended the dialogue")
+        self._turn += 2
+        self._push_num = 0
+        if self._turn > self.config.max_turn:
+            self._stack = [_BYE]
+        else:
+            if not self._cl2_update(self._cl2_parse(system_act)):
+                self._cl2_next_incomplete()
+            self._finish_turn()
+        return self._pop()
+
+    def reqt_values(self, domain: str) -> dict[str, str | None]:
+        """What the user heard for ``domain``'s requested slots (None: not yet); read-only."""
+        g = self._goals.get(domain)
+        return g.reqt if g is not None else {}
+
+    # --- input --------------------------------------------------------------------------------
+
+    def _cl2_parse(self, act: object) -> list[tuple[str, str, list[tuple[str, str]]]]:
+        """System act -> [(domain, intent, [(full slot, value)])], one entry per key as
+        ConvLab-2 regroups it (``Choice=0`` moved to ``<Domain>-NoOffer``)."""
+        if not isinstance(act, dict):
+            self.malformed += 1
+            return []
+        groups: dict[tuple[str, str], list[tuple[str, str]]] = {}
+        match = self._match
+        for key, pairs in act.items():
+            parsed = _IN_KEYS.get(key)
+            if parsed is None or not isinstance(pairs, (list, tuple)):
+                self.malformed += 1
+                continue
+            domain, intent = parsed
+            if domain == "general":
+                groups.setdefault(parsed, [])
+                continue
+            for pair in pairs or ((_NONE, _NONE),):
+                if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+                    self.malformed += 1
+                    continue
+                abbr, value = pair
+                if not isinstance(abbr, str) or not isinstance(value, str):
+                    self.malformed += 1
+                    continue
+                if abbr == "Choice" and value.strip().lower() in _CL2_NO_CHOICE:
+                    groups.setdefault((domain, "nooffer"), []).append((_NONE, _NONE))
+                    continue
+                if abbr == _NONE:
+                    full = _NONE
+                else:
+                    full = _IN_SLOTS.get((domain, abbr), 0)
+                    if full == 0:
+                        self.malformed += 1
+                        continue
+                    if full is None:
+                        continue
+                if intent == "request":
+                    value = "?"
+                else:
+                    value = value.strip().lower()
+                    if full in ("parking", "internet") and value == _NONE:
+                        value = "yes"
+                    elif domain != "booking" and full != _NONE:
+                        value = match(domain, full, value)
+                groups.setdefault(parsed, []).append((full, value))
+        return [(d, i, s) for (d, i), s in groups.items() if s or d == "general"]
+
+    # --- reaction -----------------------------------------------------------------------------
+
+    def _cl2_update(self, acts: list[tuple[str, str, list[tuple[str, str]]]]) -> bool:
+        """Apply one system act; True when the user gives up (the stack is then just bye)."""
+        goals = self._goals
+        for domain, _, _ in acts:
+            if domain in goals:
+                self.cur_domain = domain
+        for domain, intent, _ in acts:  # first pass: refusals
+            if intent == "nooffer":
+                if domain in goals and self._cl2_nooffer(domain):
+                    return True
+            elif intent == "nobook":
+                if self.cur_domain in goals and self._cl2_nobook(self.cur_domain):
+                    return True
+        for domain, intent, slots in acts:
+            if intent == "nooffer" or intent == "nobook" or domain == "general":
+                continue
+            if domain == "booking":
+                domain = self.cur_domain
+                if domain not in goals:
+                    continue
+                if intent == "book" or intent == "inform":
+                    self._cl2_inform(domain, intent, slots)
+                elif intent == "request":
+                    self._cl2_answer(domain, slots)
+            elif domain in goals:
+                if intent in _CL2_OFFER:
+                    self._cl2_inform(domain, intent, slots)
+                elif intent == "request":
+                    self._cl2_answer(domain, slots)
+                elif intent == "select":
+                    self._cl2_select(domain, slots)
+        notbook = self.config.notbook
+        for domain, intent, slots in acts:
+            if intent == "inform" or intent == "recommend":
+                if domain in _INFORM and any(s == "name" for s, _ in slots):
+                    self._remove(_INFORM[domain], "choice")
+            if notbook and domain == "booking" and self.cur_domain is not None:
+                if not goals[self.cur_domain].book:
+                    self._push(_INFORM[self.cur_domain], *_NOTBOOK)
+        return False
+
+    def _cl2_constraint(self, g: _Cl2DomainGoal, slot: str) -> str | None:
+        """The value the user states for ``slot``: unused fail_info, else info, then the same
+        for booking slots (ConvLab-2's order), or None."""
+        if g.fi:
+            if slot in g.fi:
+                return g.fi[slot]
+        elif slot in g.info:
+            return g.info[slot]
+        if g.fb:
+            return g.fb.get(slot)
+        return g.book.get(slot)
+
+    def _cl2_inform(self, domain: str, intent: str, slots: list[tuple[str, str]]) -> None:
+        """Inform-like act (or Booking-Book/Inform): note requested values, correct the wrong
+        ones, maybe ask for any of several choices; a right Book/OfferBooked books."""
+        g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
+        diaact = _INFORM[domain]
+        right = True
+        for slot, value in slots:
+            if slot == "time":
+                if domain == "train":
+                    slot = "duration"
+                elif domain != "restaurant":
+                    continue
+            if slot == "choice" and self.config.choice_any and value not in _CL2_ONE_CHOICE:
+                self._push(diaact, *_CHOICE_ANY)
+            if slot in g.reqt:
+                if not self._pending_info(domain):
+                    self._remove(_REQUEST[domain], slot)
+                    g.reqt[slot] = f'"{value}"' if value in _CL2_NOT_SURE else value
+            elif g.fi and slot in g.fi and _differs(g.fi[slot], value):
+                self._push(diaact, slot, g.fi[slot])
+                right = False
+            elif not g.fi and slot in g.info and _cl2_wrong(slot, g.info[slot], value):
+                self._push(diaact, slot, g.info[slot])
+                right = False
+            elif g.fb and slot in g.fb and _differs(g.fb[slot], value):
+                self._push(diaact, slot, g.fb[slot])
+                right = False
+            elif not g.fb and slot in g.book and _differs(g.book[slot], value):
+                self._push(diaact, slot, g.book[slot])
+                right = False
+        if right and g.needs_book and (intent == "book" or intent == "offerbooked"):
+            g.booked = True
+
+    def _cl2_answer(self, domain: str, slots: list[tuple[str, str]]) -> None:
+        """System request: the user's value, a taxi endpoint, else ``dontcare``."""
+        g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
+        diaact = _INFORM[domain]
+        for slot, _ in slots:
+            if slot == "time":
+                if domain == "train":
+                    slot = "duration"
+                elif domain != "restaurant":
+                    continue
+            if slot in g.reqt:
+                continue
+            value = self._cl2_constraint(g, slot)
+            if value is None:
+                value = _DONTCARE
+                if domain == "taxi" and (slot == "destination" or slot == "departure"):
+                    value = self._cl2_place(slot)
+            self._push(diaact, slot, value)
+
+    def _cl2_place(self, slot: str) -> str:
+        """Taxi endpoint: destination = the last place before the taxi, departure = the one
+        before it; its goal name, else "the <domain>"; ``dontcare`` without such a place."""
+        places = []
+        for d in self._domains:
+            if d == "taxi":
+                break
+            if d in _CL2_PLACES:
+                places.append(d)
+        k = 1 if slot == "destination" else 2
+        if len(places) < k:
+            return _DONTCARE
+        place = places[-k]
+        name = self._goals[place].info.get("name")
+        return name if name is not None and name not in _CL2_NOT_SURE else f"the {place}"
+
+    def _cl2_select(self, domain: str, slots: list[tuple[str, str]]) -> None:
+        """System select: the user's own value for the first slot, else one offered option."""
+        g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
+        diaact = _INFORM[domain]
+        if self.config.choice_any:
+            for slot, value in slots:
+                if slot == "choice" and value not in _CL2_ONE_CHOICE:
+                    self._push(diaact, *_CHOICE_ANY)
+        slots = [(s, v) for s, v in slots if s != "choice"]
+        if not slots:
+            return
+        value = self._cl2_constraint(g, slots[0][0])
+        if value is not None:
+            self._push(diaact, slots[0][0], value)
+        elif not self._pending_info(domain):
+            slot, value = self._rng.choice(slots)
+            self._push(diaact, slot, value)
+            if slot in g.reqt:
+                self._remove(_REQUEST[domain], slot)
+                g.reqt[slot] = None if value in _CL2_NOT_SURE else value
+
+    def _cl2_nooffer(self, domain: str) -> bool:
+        """No entity: say the real info where the failing one differs, else give up (True) if
+        the domain has requests."""
+        g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
+        if g.fi:
+            diaact = _INFORM[domain]
+            for slot, value in g.info.items():
+                if g.fi.get(slot) != value:
+                    self._push(diaact, slot, value)
+            g.fi = {}
+            g.want_info = g.info
+            g.fail_info = False
+            return False
+        if g.reqt:
+            self._close()
+            return True
+        return False
+
+    def _cl2_nobook(self, domain: str) -> bool:
+        """Booking refused: say the real booking where the failing one differs, else give up
+        (True) if the domain books."""
+        g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
+        if g.fb:
+            diaact = _INFORM[domain]
+            for slot, value in g.book.items():
+                if g.fb.get(slot) != value:
+                    self._push(diaact, slot, value)
+            g.fb = {}
+            g.want_book = g.book
+            g.fail_book = False
+            return False
+        if g.needs_book:
+            self._close()
+            return True
+        return False
+
+    def _close(self) -> None:
+        self._stack = [_BYE]
+        self._push_num = 0
+
+    def _cl2_next_incomplete(self) -> None:
+        """Push the first incomplete domain's requests (in goal order, so the last pops first)
+        or its booking slots, unless that domain still has informs pending."""
+        for d in self._domains:
+            g: _Cl2DomainGoal = self._goals[d]  # type: ignore[assignment]
+            unknown = [s for s, v in g.reqt.items() if v is None]
+            if unknown:
+                if "name" in unknown:
+                    unknown = ["name"]
+                if not self._pending_info(d) and not self._pending(_REQUEST[d]):
+                    diaact = _REQUEST[d]
+                    for slot in unknown:
+                        self._push(diaact, slot, "?")
+                return
+            if g.needs_book and not g.booked:
+                if not self._pending(_INFORM[d]):
+                    diaact = _INFORM[d]
+                    for slot, value in (g.fb or g.book).items():
+                        self._push(diaact, slot, value)
+                return
+
+    # --- the stack ----------------------------------------------------------------------------
+
+    def _push(self, diaact: str, slot: str, value: str) -> None:
+        """Push on top (replacing a pending same (diaact, slot)); with ``same_ref_p``, earlier
+        items repeating a people/day/area/pricerange value may become "the same ..."."""
+        if self._same_p > 0.0 and slot in _SAME_REF:
+            self._remove(diaact, slot)
+            stack = self._stack
+            rng = self._rng
+            p = self._same_p
+            for i, item in enumerate(stack):
+                if item[1] == slot and item[2] == value and rng.random() < p:
+                    stack[i] = (item[0], slot, _same_ref(slot, diaact))
+            stack.append((diaact, slot, value))
+            self._push_num += 1
+            return
+        super()._push(diaact, slot, value)
+
+    def _pop(self) -> dict:
+        """Pop one single-diaact user turn (ConvLab-2's pop and output transform)."""
+        stack = self._stack
+        initiative = self.config.initiative
+        while stack:
+            top = stack[-1]
+            diaact = top[0]
+            domain, _, intent = diaact.partition("-")
+            push_num = self._push_num
+            items = []
+            if intent == "inform" and top[1] in _CL2_BOOK_SLOTS:
+                for _ in range(push_num or self.config.book_initiative):
+                    items.append(stack.pop())
+                    if not stack or stack[-1][0] != diaact or stack[-1][1] not in _CL2_BOOK_SLOTS:
+                        break
+            else:
+                n = push_num
+                if n == 0 or all(stack[-1 - i][2] == _DONTCARE
+                                 for i in range(min(len(stack), n))):
+                    n = initiative
+                for _ in range(n):
+                    item = stack.pop()
+                    items.append(item)
+                    if not stack or stack[-1][0] != diaact or (
+                            intent == "request" and item[1] == "name"):
+                        break
+            if domain in _CL2_USER_DOMAINS:
+                self.cur_domain = domain
+            key, abbr = _OUT[diaact]
+            if abbr is None:
+                pairs = [[s, v] for _, s, v in items]
+            else:
+                pairs = []
+                for _, slot, value in items:
+                    special = _CL2_SPECIAL_OUT.get((slot, value))
+                    if special is not None:
+                        pairs.append(list(special))
+                        continue
+                    a = abbr.get(slot)
+                    if a is not None:
+                        pairs.append([a, value])
+            if pairs:
+                if not stack:
+                    self.done = True
+                return {key: pairs}
+        self.done = True  # unreachable in practice: bye, which always says something, is last
+        return {"general-bye": [["none", "none"]]}
+
