@@ -11,7 +11,7 @@ from rich.table import Table
 from dpwa_cli import metrics, params
 from dpwa_cli.atomic import atomic_path, write_text
 from dpwa_cli.errors import exit_on_error
-from dpwa_cli.report import aggregate, figures, results, tables
+from dpwa_cli.report import aggregate, figures, monitor, results, tables, worlds
 
 
 def git_revision(cwd: Path = Path(".")) -> str:
@@ -30,22 +30,31 @@ def context(p: dict, git_rev: str) -> tables.ReportContext:
                                 split_map=params.get(p, "data.split_map", kind=str))
 
 
-def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str) -> dict:
-    """Read every input first, then write results.md, figures/, curves/ and metrics.json."""
+def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
+        judges_path: Path | None = None) -> dict:
+    """Read every input first, then write results.md, figures/, curves/ and metrics.json.
+
+    ``judges_path`` (default ``<out>/judges.json``, optional): the external judges' results."""
     ctx = context(p, git_rev)
-    monitor = params.get(p, "train.monitor_reward", default="gan-vae-full", kind=str)
+    monitor_model = params.get(p, "train.monitor_reward", default="gan-vae-full", kind=str)
     evals = aggregate.load_evals(metrics_dir / "eval")
     reward = aggregate.load_reward_metrics(metrics_dir / "reward")
     data = aggregate.load_json_object(metrics_dir / "data.json")
-    curves = aggregate.all_curves(policy_dir)
+    seed_curves = {pair: aggregate.seed_curves(policy_dir, pair)
+                   for pair in aggregate.curve_pairs(policy_dir)}
+    curves = {pair: aggregate.aggregate_curves(c, f"{Path(policy_dir) / pair}")
+              for pair, c in seed_curves.items()}
+    judges = worlds.load_judges(judges_path if judges_path is not None else out / "judges.json")
+    correlations = monitor.monitor_correlations(seed_curves)
     with atomic_path(out / "figures") as tmp:
-        figs = figures.write_figures(tmp, curves, evals, reward, monitor)
+        figs = figures.write_figures(tmp, curves, evals, reward, monitor_model)
     with atomic_path(out / "curves") as tmp:
         tmp.mkdir()
         for pair, curve in curves.items():
             aggregate.write_curve_tsv(tmp / f"{pair}.tsv", curve)
     write_text(out / "results.md",
-               results.results_markdown(evals, reward, data, figs, list(curves), ctx))
+               results.results_markdown(evals, reward, data, figs, list(curves), ctx, judges,
+                                        correlations, monitor_model))
     summary = results.summary_metrics(evals, reward, data)
     metrics.write(out / "metrics.json", summary)
     return summary
@@ -65,9 +74,11 @@ def main() -> None:
     parser.add_argument("--metrics-dir", type=Path, default=Path("metrics"))
     parser.add_argument("--policy-dir", type=Path, default=Path("models/policy"))
     parser.add_argument("--out", type=Path, default=Path("reports"))
+    parser.add_argument("--judges", type=Path, default=None,
+                        help="external judges' results (default <out>/judges.json; optional)")
     args = parser.parse_args()
     summary = run(params.load(args.params), args.metrics_dir, args.policy_dir, args.out,
-                  git_revision())
+                  git_revision(), args.judges)
     print(f"wrote {args.out}/results.md, figures/, curves/ and metrics.json "
           f"({sum(1 for k in summary if k not in ('reward', 'data'))} evaluated pairs)")
 

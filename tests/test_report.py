@@ -26,14 +26,18 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 def eval_entry(pair: str, success: float | None = 0.8766, success_std: float | None = 0.0123,
-               turns: float = 14.5, frames: int = 100000, seeds=(0, 1, 2), **settings) -> dict:
+               turns: float = 14.5, frames: int = 100000, seeds=(0, 1, 2),
+               best: tuple[int, ...] | None = (5000, 10000, 15000), **settings) -> dict:
+    """An eval file; ``best``: each seed's best-checkpoint frame (None: not recorded)."""
     keys = aggregate.EVAL_KEYS
     mean = dict.fromkeys(keys, 0.5) | {"success": success, "turns": turns, "system_actions": 7.0}
     std = dict.fromkeys(keys, 0.01) | {"success": success_std, "turns": 0.25}
     agent, _, reward = pair.partition("-")
+    per_seed = {str(s): mean | ({"frames": best[i]} if best is not None else {})
+                for i, s in enumerate(seeds)}
     return {"pair": pair, "agent": agent, "reward": reward, "frames": frames, "seeds": list(seeds),
             "dialogues": 1000, "profile": "quick", "split_map": "mirror",
-            "per_seed": {str(s): mean for s in seeds}, "mean": mean, "std": std, **settings}
+            "per_seed": per_seed, "mean": mean, "std": std, **settings}
 
 
 def write_eval(metrics_dir: Path, entry: dict, name: str | None = None) -> None:
@@ -62,6 +66,8 @@ def simple_curve(policy_dir: Path, pair: str, seeds=(0, 1), monitor: bool = Fals
 
 REWARD = {"name": "gan-vae-full", "encoder": "vae", "action_repr": "onehot", "epochs": 40,
           "n_train": 7286, "auc_val": 0.911, "auc_val_hotel": 0.91, "d_real_val": 0.745834,
+          "auc_val_generated": 0.97, "neg_generated": 0.5, "neg_swapped": 0.25,
+          "neg_history": 0.25,
           "d_swapped_val": 0.246, "d_fake_val": 0.4977, "d_real_val_hotel": 0.7389}
 DATA = {"split_map": "mirror", "vocab": {"size": 300, "recipe": "reference", "counts": "train"},
         **{s: {"dialogues": 999, "rows": 7286, "system_turns": 7365, "empty_system_acts": 79,
@@ -104,10 +110,10 @@ def test_table1_mean_std_not_run_paper_columns_and_settings():
         assert col in header
     rows = table_rows(md, "Table 1: DQN family")
     assert list(rows) == list(paper.TABLE1)  # the paper's row order
-    assert rows["dqn-human"][2:7] == ["0.877 ± 0.012", "14.50 ± 0.25", "7.00 ± 0.01", "0.870",
-                                      "14.960"]
-    assert rows["wdqn-human"][2:5] == ["not run"] * 3
-    assert rows["wdqn-human"][5:] == ["0.906", "13.580"]  # paper numbers even when not run
+    assert rows["dqn-human"][2:9] == ["0.877 ± 0.012", "14.50 ± 0.25", "7.00 ± 0.01", "10000",
+                                      "", "0.870", "14.960"]
+    assert rows["wdqn-human"][2:6] == ["not run"] * 4
+    assert rows["wdqn-human"][7:] == ["0.906", "13.580"]  # paper numbers even when not run
     assert "git revision: abc1234" in md and "profile: quick" in md and "split map: mirror" in md
     assert "frames: 100000" in md and "seeds: 3 (0, 1, 2)" in md
     assert "evaluation dialogues: 1000" in md
@@ -277,7 +283,9 @@ def test_stage_writes_everything(tmp_path):
     assert "figures/transfer.png)" in md
     assert "Fig. 3: learning curves of the PPO family (`figures/ppo_family.png`): skipped" in md
     assert table_rows(md, "Transfer")["transfer-dqn-gan-vae-nohotel"][3] == "0.877 ± 0.012"
-    assert table_rows(md, "Reward models")["gan-vae-full"][7] == "0.746"
+    reward_row = table_rows(md, "Reward models")["gan-vae-full"]
+    assert reward_row[3] == "0.5/0.25/0.25"  # the negatives' mix it was trained with
+    assert reward_row[6:10] == ["0.911", "0.970", "0.910", "0.746"]  # AUCs, D human
     assert "| train | 999 | 7365 | 7286 | 79 | 0.537 |" in md
 
     assert sorted(f.name for f in (out / "curves").iterdir()) == [
@@ -291,7 +299,7 @@ def test_stage_writes_everything(tmp_path):
                             "reward", "data"}
     assert metrics["dqn-human"] == {"success": 0.8766, "turns": 14.5}
     assert metrics["reward"] == {"gan-vae-full": {"auc": 0.911, "auc_hotel": 0.91,
-                                                  "d_human": 0.745834}}
+                                                  "auc_generated": 0.97, "d_human": 0.745834}}
     assert metrics["data"] == {"train_dialogues": 999, "train_rows": 7286, "vocab_size": 300,
                                "mapped_exact": 0.6253, "dst_joint_accuracy": 0.5367}
 
@@ -326,3 +334,108 @@ def test_reward_figure_needs_the_monitor_column(tmp_path):
 
 def test_git_revision_outside_a_repository(tmp_path):
     assert report.git_revision(tmp_path) == "unknown"
+
+
+# ------------------------------------------------------------ honest rows, worlds, judges
+def test_best_checkpoint_frame_and_no_gain_flag():
+    evals = {"gail-adv": eval_entry("gail-adv", best=(0, 0, 0)),
+             "airl-adv": eval_entry("airl-adv", best=(0, 5000, 0)),
+             "ppo-human": eval_entry("ppo-human", best=(5000, 10000, 30000)),
+             "supervised-warmup": eval_entry("supervised-warmup", seeds=(0,), best=None)}
+    rows = table_rows(tables.ppo_table(evals, CTX), "PPO family")
+    assert rows["gail-adv"][5:7] == ["0", tables.NO_GAIN]
+    assert rows["airl-adv"][5:7] == ["1667", f"2 of 3 seeds: {tables.NO_GAIN}"]
+    assert rows["ppo-human"][5:7] == ["15000", ""]
+    assert rows["supervised-warmup"][5:7] == ["n/a", ""]  # a baseline has no checkpoint frame
+    assert rows["supervised-tf"][5] == "not run"
+    t1 = table_rows(tables.table1({"dqn-human": eval_entry("dqn-human", best=(0, 0, 0))}, CTX),
+                    "Table 1")
+    assert t1["dqn-human"][5:7] == ["0", tables.NO_GAIN]
+    transfer = table_rows(tables.transfer_table(
+        {"transfer-dqn-human": eval_entry("transfer-dqn-human", best=(0, 5000, 5000))}, CTX),
+        "Transfer")
+    assert transfer["transfer-dqn-human"][7:9] == ["3333", f"1 of 3 seeds: {tables.NO_GAIN}"]
+    other = table_rows(tables.other_table({"x-y": eval_entry("x-y", best=(0, 0, 0))}, CTX),
+                       "Other")
+    assert other["x-y"][-2:] == ["0", tables.NO_GAIN]
+
+
+def with_worlds(e: dict, **worlds: float) -> dict:
+    return e | {"world": "paper",
+                "worlds": {w: {"mean": {"success": s}, "std": {"success": 0.01},
+                               "per_seed": {}} for w, s in worlds.items()}}
+
+
+def test_worlds_and_judges_table(tmp_path):
+    from dpwa_cli.report import worlds
+
+    evals = {"ppo-human": with_worlds(eval_entry("ppo-human"), paper=0.91, convlab2=0.64),
+             "rule": with_worlds(eval_entry("rule"), paper=0.99, convlab2=0.97),
+             "dqn-human": eval_entry("dqn-human", world="paper"),  # older file: no `worlds`
+             "dqn-gan-ae": eval_entry("dqn-gan-ae")}  # older still: no `world` either
+    judges = {"rule": {"convlab1": {"complete": 0.98, "success": 0.96},
+                       "convlab2": {"complete": 0.99, "success": 0.97}},
+              "models/policy/ppo-human/seed0": {"convlab1": {"complete": 0.6, "success": 0.5}},
+              "models/policy/ppo-human/seed1": {"convlab1": {"complete": 0.8, "success": 0.7},
+                                                "convlab2": {"success": 0.65}},
+              "warm-start": {"convlab2": {"complete": 0.5, "success": 0.49}}}
+    path = tmp_path / "judges.json"
+    path.write_text(json.dumps(judges))
+    md = worlds.worlds_table(evals, worlds.load_judges(path))
+    header = next(line for line in md.splitlines() if line.startswith("| agent"))
+    assert [c.strip() for c in header.strip("|").split(" | ")][2:] == [
+        "success, paper's world (ConvLab-1 fork)", "success, ConvLab-2 world",
+        "ConvLab-1 judge: complete", "ConvLab-1 judge: strict", "ConvLab-2 judge: success"]
+    rows = table_rows(md, "Every policy")
+    assert list(rows) == ["dqn-human", "dqn-gan-ae", "supervised-warmup", "ppo-human", "rule"]
+    assert rows["ppo-human"][2:] == ["0.910 ± 0.010", "0.640 ± 0.010", "0.700 ± 0.100 (2 seeds)",
+                                     "0.600 ± 0.100 (2 seeds)", "0.650 ± 0.000 (1 seed)"]
+    assert rows["rule"][4:] == ["0.980 ± 0.000 (1 seed)", "0.960 ± 0.000 (1 seed)",
+                                "0.970 ± 0.000 (1 seed)"]
+    assert rows["dqn-human"][2:4] == ["0.877 ± 0.012", "n/a"]  # top level = its `world`
+    assert rows["dqn-gan-ae"][2:] == ["n/a", "n/a", "—", "—", "—"]
+    assert rows["supervised-warmup"][2:] == ["n/a", "n/a", "—", "—", "0.490 ± 0.000 (1 seed)"]
+    # no judge file: world columns only, and the report says so
+    md = worlds.worlds_table(evals, worlds.load_judges(tmp_path / "absent.json"))
+    assert "ConvLab-1 judge" not in md.split("\n- ")[0] and "No judge results" in md
+    assert worlds.judge_pair("./models/policy/dqn-gan-vae/seed7/") == ("dqn-gan-vae", 7)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[1]", "JSON object"),
+    ('{"rule": 1}', "'rule' must map judge names"),
+    ('{"rule": {"convlab1": []}}', "'rule'.'convlab1' must be an object"),
+    ('{"rule": {"convlab1": {"success": "high"}}}', "'rule'.'convlab1'.success must be a number"),
+])
+def test_bad_judge_file_names_the_file_and_key(tmp_path, text, message):
+    from dpwa_cli.report import worlds
+
+    path = tmp_path / "judges.json"
+    path.write_text(text)
+    with pytest.raises(DpwaError, match=message) as err:
+        worlds.load_judges(path)
+    assert str(path) in str(err.value)
+
+
+def test_stage_reads_judges_and_reports_claims_and_monitor_correlation(tmp_path):
+    metrics_dir, policy_dir = write_inputs(tmp_path)
+    out = tmp_path / "reports"
+    out.mkdir()
+    (out / "judges.json").write_text(json.dumps(
+        {"models/policy/dqn-human/seed0": {"convlab1": {"complete": 0.4, "success": 0.3}}}))
+    report.run({"data": {"split_map": "mirror"}}, metrics_dir, policy_dir, out, "r")
+    md = (out / "results.md").read_text()
+    assert table_rows(md, "Every policy")["dqn-human"][-2:] == ["0.400 ± 0.000 (1 seed)",
+                                                                "0.300 ± 0.000 (1 seed)"]
+    claims_rows = table_rows(md, "Claims")
+    assert len(claims_rows) == 0  # comparison cells are names, not `code`
+    assert "DQN: GAN-VAE > GAN-AE > Human" in md and "**not run**" in md
+    corr = table_rows(md, "Reward model's mean D")
+    # simple_curve: success 0.1 i + 0.05 seed, monitor 0.3 + 0.05 i over 5 evaluations x 2 seeds
+    assert corr["dqn-human"][2:4] == ["10", "2"]
+    d = [0.3 + 0.05 * i for _ in range(2) for i in range(5)]
+    s = [min(1.0, 0.1 * i + 0.05 * seed) for seed in range(2) for i in range(5)]
+    from dpwa_cli.report.stats import pearson
+
+    assert corr["dqn-human"][4] == f"{pearson(d, s):.3f}"
+    assert "transfer-dqn-gan-vae-nohotel" not in corr  # its curve has no monitor column

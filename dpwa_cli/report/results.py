@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from dpwa_cli.report import tables
+from dpwa_cli.report import claims, monitor, tables, worlds
 from dpwa_cli.report.aggregate import value
 from dpwa_cli.report.figures import FigureResult
 from dpwa_cli.report.tables import ReportContext
@@ -13,8 +13,14 @@ from dpwa_cli.report.tables import ReportContext
 
 def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping],
                      data: Mapping[str, Any] | None, figures: Sequence[FigureResult],
-                     curve_pairs: Sequence[str], ctx: ReportContext) -> str:
-    """The whole report. Our columns hold only pipeline outputs; "paper" columns quote the paper."""
+                     curve_pairs: Sequence[str], ctx: ReportContext,
+                     judges: Mapping[str, Mapping] | None = None,
+                     correlations: Mapping[str, Mapping] | None = None,
+                     monitor_model: str = "gan-vae-full") -> str:
+    """The whole report. Our columns hold only pipeline outputs; "paper" columns quote the paper.
+
+    ``judges``: ``reports/judges.json`` (optional); ``correlations``: the reward monitor's
+    correlation with success per pair (:func:`monitor.monitor_correlations`)."""
     head = [
         "# Results",
         "",
@@ -29,7 +35,9 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
     ]
     sections = [tables.table1(evals, ctx), tables.ppo_table(evals, ctx),
                 tables.baselines_table(evals, ctx), tables.transfer_table(evals, ctx),
-                tables.other_table(evals, ctx), tables.reward_table(reward, ctx),
+                tables.other_table(evals, ctx), worlds.worlds_table(evals, judges or {}),
+                claims.claims_section(evals, tables.NAMES), tables.reward_table(reward, ctx),
+                monitor.monitor_section(correlations or {}, monitor_model),
                 tables.data_table(data, ctx), _figures_section(figures, curve_pairs)]
     return "\n".join(head) + "\n" + "\n".join(s for s in sections if s)
 
@@ -67,6 +75,7 @@ def summary_metrics(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping],
     rewards = {}
     for name, m in reward.items():
         row = {key: m[src] for key, src in (("auc", "auc_val"), ("auc_hotel", "auc_val_hotel"),
+                                            ("auc_generated", "auc_val_generated"),
                                             ("d_human", "d_real_val"))
                if _is_number(m.get(src))}
         if row:

@@ -75,6 +75,44 @@ def display_name(pair: str) -> str:
     return NAMES.get(pair, pair)
 
 
+# ------------------------------------------------------------------- best-checkpoint frames
+NO_GAIN = "no gain over warm start"
+FRAME_HEADER = "best checkpoint frame (mean over seeds)"
+FRAME_NOTE = ("*best checkpoint frame*: the training frame of the checkpoint each seed's final "
+              "evaluation used (the best learning-curve evaluation), averaged over seeds. "
+              f"\"{NO_GAIN}\" flags a row whose best checkpoint is its starting policy (frame 0: "
+              "the supervised warm start for the PPO family, the untrained network for DQN) for "
+              "every seed, or for the number of seeds it states.")
+
+
+def best_frames(entry: Mapping[str, Any] | None) -> list[float]:
+    """The best checkpoint's frame of every seed with one (``per_seed[seed]["frames"]``)."""
+    per_seed = (entry or {}).get("per_seed")
+    if not isinstance(per_seed, Mapping):
+        return []
+    return [float(m["frames"]) for m in per_seed.values()
+            if isinstance(m, Mapping) and isinstance(m.get("frames"), int | float)
+            and not isinstance(m.get("frames"), bool)]
+
+
+def frame_cell(entry: Mapping[str, Any] | None) -> str:
+    """The mean best-checkpoint frame, "not run", or "n/a" (no seed recorded a frame)."""
+    if entry is None:
+        return NOT_RUN
+    frames = best_frames(entry)
+    return f"{sum(frames) / len(frames):.0f}" if frames else NA
+
+
+def flag_cell(entry: Mapping[str, Any] | None) -> str:
+    """\"no gain over warm start\" when every seed's best checkpoint is at frame 0, "k of n seeds:
+    ..." when some are, else empty."""
+    frames = best_frames(entry)
+    at_start = sum(1 for f in frames if f == 0)
+    if not frames or not at_start:
+        return ""
+    return NO_GAIN if at_start == len(frames) else f"{at_start} of {len(frames)} seeds: {NO_GAIN}"
+
+
 # ---------------------------------------------------------------------------------- formatting
 def mean_std(entry: Mapping[str, Any] | None, key: str, digits: int) -> str:
     """``"0.870 ± 0.012"``; the mean alone when the std is null; "not run" / "n/a"."""
@@ -153,16 +191,17 @@ def table1(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     """Table 1 (DQN family) in the paper's row order, ours next to the paper's."""
     entries = {p: evals.get(p) for p in DQN_FAMILY}
     header = ["agent", "pair", "success (ours, mean ± std)", "avg turns (user+system, ours)",
-              "system actions (ours)", "success (paper)", "avg turn (paper)"]
+              "system actions (ours)", FRAME_HEADER, "flag", "success (paper)",
+              "avg turn (paper)"]
     rows = []
     for pair, e in entries.items():
         success, turns = paper.TABLE1[pair]
         rows.append([display_name(pair), f"`{pair}`", mean_std(e, "success", 3),
-                     mean_std(e, "turns", 2), mean_std(e, "system_actions", 2),
-                     f"{success:.3f}", f"{turns:.3f}"])
+                     mean_std(e, "turns", 2), mean_std(e, "system_actions", 2), frame_cell(e),
+                     flag_cell(e), f"{success:.3f}", f"{turns:.3f}"])
     notes = ["*paper* columns: Table 1 of Li et al. (2020), 500k frames, 8 seeds, best checkpoint; "
              "*ours*: mean ± std over seeds of the evaluate stage (`metrics/eval/<pair>.json`).",
-             TURNS_NOTE,
+             TURNS_NOTE, FRAME_NOTE,
              "success is the strict success rate (README glossary)."]
     return _section("Table 1: DQN family", entries, ctx, markdown_table(header, rows), notes)
 
@@ -170,13 +209,14 @@ def table1(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
 def ppo_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     entries = {p: evals.get(p) for p in PPO_FAMILY}
     header = ["agent", "pair", "success (ours, mean ± std)", "avg turns (user+system, ours)",
-              "system actions (ours)", "success (paper, §5.2 text)"]
+              "system actions (ours)", FRAME_HEADER, "flag", "success (paper, §5.2 text)"]
     rows = [[display_name(p), f"`{p}`", mean_std(e, "success", 3), mean_std(e, "turns", 2),
-             mean_std(e, "system_actions", 2), paper.PPO_TEXT.get(p, "—")]
+             mean_std(e, "system_actions", 2), frame_cell(e), flag_cell(e),
+             paper.PPO_TEXT.get(p, "—")]
             for p, e in entries.items()]
     notes = ["*paper* column: approximate values from the text of §5.2 (the paper gives them "
              "only as curves, Fig. 3); the warm-up row is the supervised policy every PPO-family "
-             "agent starts from.", TURNS_NOTE]
+             "agent starts from (not trained: no checkpoint frame).", TURNS_NOTE, FRAME_NOTE]
     return _section("PPO family", entries, ctx, markdown_table(header, rows), notes)
 
 
@@ -212,19 +252,19 @@ def transfer_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
                 f"`metrics/eval/{TRANSFER_PREFIX}*.json` exists yet.\n")
     entries = {p: evals[p] for p in pairs}
     header = ["agent", "pair", "reward model", "success (ours, mean ± std)", "complete (ours)",
-              "book rate (ours)", "avg turns (user+system, ours)",
+              "book rate (ours)", "avg turns (user+system, ours)", FRAME_HEADER, "flag",
               "paper (§5.3 / Fig. 4, qualitative)"]
     rows = []
     for p, e in entries.items():
         base = p[len(TRANSFER_PREFIX):]
         rows.append([display_name(p), f"`{p}`", str(e.get("reward") or NA),
                      mean_std(e, "success", 3), mean_std(e, "complete", 3),
-                     mean_std(e, "book_rate", 3), mean_std(e, "turns", 2),
-                     paper.TRANSFER_TEXT.get(base, "—")])
+                     mean_std(e, "book_rate", 3), mean_std(e, "turns", 2), frame_cell(e),
+                     flag_cell(e), paper.TRANSFER_TEXT.get(base, "—")])
     notes = ["Trained and evaluated on Hotel goals; `gan-vae-nohotel` never saw a Hotel dialogue, "
              "`*-factored` / `-nohotel` reward models read actions as domain ⊕ intent ⊕ slot "
              "(DQN_new), `gan-vae` reads one-hot actions (DQN_ori). The paper gives no numbers "
-             "for this study, only the ordering its *paper* column quotes."]
+             "for this study, only the ordering its *paper* column quotes.", FRAME_NOTE]
     return _section(title, entries, ctx, markdown_table(header, rows), notes)
 
 
@@ -234,9 +274,11 @@ def other_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     entries = {p: e for p, e in evals.items() if p not in listed}
     if not entries:
         return ""
-    header = ["agent", "pair", *(label for _, label, _ in _FULL_COLUMNS)]
-    return _section("Other evaluated pairs", entries, ctx,
-                    markdown_table(header, _full_rows(entries)))
+    header = ["agent", "pair", *(label for _, label, _ in _FULL_COLUMNS), FRAME_HEADER, "flag"]
+    rows = [[*r, frame_cell(e), flag_cell(e)]
+            for r, e in zip(_full_rows(entries), entries.values(), strict=True)]
+    return _section("Other evaluated pairs", entries, ctx, markdown_table(header, rows),
+                    [FRAME_NOTE])
 
 
 def reward_table(reward: Mapping[str, Mapping], ctx: ReportContext) -> str:
@@ -244,20 +286,24 @@ def reward_table(reward: Mapping[str, Mapping], ctx: ReportContext) -> str:
     line = f"*profile: {ctx.profile} · split map: {ctx.split_map} · git revision: {ctx.git_rev}*"
     if not reward:
         return f"## {title}\n\n{line}\n\n{NOT_RUN}: no `metrics/reward/*.json` exists yet.\n"
-    header = ["model", "encoder", "actions", "epochs", "train pairs", "AUC human vs swapped",
-              "AUC (hotel)", "D human", "D swapped", "D generated", "D human (hotel)",
-              "D human (paper)"]
+    header = ["model", "encoder", "actions", "negatives (gen/swap/hist)", "epochs", "train pairs",
+              "AUC human vs swapped", "AUC human vs generated", "AUC (hotel)", "D human",
+              "D swapped", "D generated", "D human (hotel)", "D human (paper)"]
     rows = []
     for name, m in reward.items():
         rows.append([f"`{name}`", str(m.get("encoder", NA)), str(m.get("action_repr", NA)),
-                     number(m.get("epochs")), number(m.get("n_train")),
-                     number(m.get("auc_val")), number(m.get("auc_val_hotel")),
+                     _mix(m), number(m.get("epochs")), number(m.get("n_train")),
+                     number(m.get("auc_val")), number(m.get("auc_val_generated")),
+                     number(m.get("auc_val_hotel")),
                      number(m.get("d_real_val")), number(m.get("d_swapped_val")),
                      number(m.get("d_fake_val")), number(m.get("d_real_val_hotel")),
                      f"≈ {paper.HUMAN_VAL_D:.2f}" if name == "gan-vae-full" else "—"])
     notes = ["D = mean discriminator output on validation pairs: human (state, action), the same "
-             "states with a swapped action, and the auxiliary generator's pairs; the AUC separates "
-             "human from swapped pairs.",
+             "states with a swapped action, and the auxiliary generator's pairs (fresh samples); "
+             "the AUCs separate human validation pairs from each kind of negative. Neither is "
+             "the training loss: the negatives' mix (shares of generator, action-swapped and "
+             "history-buffer negatives in each discriminator batch) is a setting, and the "
+             "default, generator-led mix was not tuned on either AUC.",
              "*paper* column: mean r_GAN-VAE output on human validation dialogues (§5.1)."]
     body = markdown_table(header, rows)
     return f"## {title}\n\n{line}\n\n{body}\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
@@ -290,6 +336,15 @@ def data_table(data: Mapping[str, Any] | None, ctx: ReportContext) -> str:
              "covered by a larger one, or mapped to the nearest one."]
     body = markdown_table(header, rows)
     return f"## {title}\n\n{line}\n\n{body}\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
+
+
+def _mix(m: Mapping[str, Any]) -> str:
+    """The negatives' shares a reward model was trained with (its ``config``), when recorded."""
+    cfg = m.get("config") if isinstance(m.get("config"), Mapping) else m
+    shares = [cfg.get(k) for k in ("neg_generated", "neg_swapped", "neg_history")]
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in shares):
+        return NA
+    return "/".join(f"{v:g}" for v in shares)
 
 
 # ---------------------------------------------------------------------------------- terminal

@@ -1,0 +1,155 @@
+"""The Claims section: Welch's t-test and the Student-t distribution against reference values
+(scipy 1.17's ``scipy.stats.t.sf``, ``scipy.special.betainc`` and ``ttest_ind(equal_var=False)``,
+computed once and written here), and the verdicts on hand-made per-seed success rates."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from dpwa_cli.report import claims, stats
+from dpwa_cli.report.claims import FAILS, HOLDS, NOT_RUN, NOT_SIGNIFICANT, TOO_FEW, Comparison
+
+# (t, df, scipy.stats.t.sf(t, df))
+T_SF = [(0.0, 3, 0.5), (1.0, 1, 0.25), (2.0, 5, 0.050969739414929174),
+        (-1.5, 7.3, 0.912218453598457), (3.5, 13.7, 0.0018204806746017401),
+        (10, 2.5, 0.0022207478836537117), (0.3, 100, 0.3823999401501518),
+        (-4, 4, 0.9919349550499538)]
+# (a, b, x, scipy.special.betainc(a, b, x))
+BETAINC = [(0.5, 0.5, 0.3, 0.36901011956554536), (2, 3, 0.4, 0.5247999999999999),
+           (10, 0.5, 0.9, 0.15164090963470994), (50, 0.5, 0.99, 0.3173043978741973)]
+
+
+@pytest.mark.parametrize("t, df, expected", T_SF)
+def test_t_survival_matches_reference(t, df, expected):
+    assert stats.t_sf(t, df) == pytest.approx(expected, rel=1e-10, abs=1e-14)
+
+
+@pytest.mark.parametrize("a, b, x, expected", BETAINC)
+def test_incomplete_beta_matches_reference(a, b, x, expected):
+    assert stats.betainc(a, b, x) == pytest.approx(expected, rel=1e-10)
+
+
+def test_t_distribution_limits_and_errors():
+    assert stats.t_sf(math.inf, 3) == 0.0 and stats.t_sf(-math.inf, 3) == 1.0
+    assert stats.t_sf(1.7, 4) + stats.t_sf(-1.7, 4) == pytest.approx(1.0, abs=1e-15)
+    # df = 1 is the Cauchy distribution: P(T > t) = 1/2 - atan(t)/pi
+    assert stats.t_sf(2.5, 1) == pytest.approx(0.5 - math.atan(2.5) / math.pi, rel=1e-12)
+    with pytest.raises(ValueError):
+        stats.t_sf(1.0, 0)
+    with pytest.raises(ValueError):
+        stats.betainc(1.0, 1.0, 1.5)
+
+
+def test_welch_matches_reference():
+    a = [0.91, 0.88, 0.93, 0.90, 0.87, 0.92, 0.95, 0.89]
+    b = [0.85, 0.86, 0.80, 0.91, 0.84, 0.83, 0.88, 0.82]
+    w = stats.welch(a, b)  # scipy: t 3.7067856345167485, df 13.115184073313316, p 0.0012995...
+    assert w.t == pytest.approx(3.7067856345167485, rel=1e-12)
+    assert w.df == pytest.approx(13.115184073313316, rel=1e-12)
+    assert w.p_greater == pytest.approx(0.001299513207284602, rel=1e-9)
+    assert w.p_less == pytest.approx(1 - 0.001299513207284602, rel=1e-12)
+    w = stats.welch([0.5, 0.52], [0.6, 0.4, 0.55])  # unequal sizes and variances
+    assert (w.t, w.df) == (pytest.approx(-0.10943513103291728), pytest.approx(2.1090682219932506))
+    assert w.p_greater == pytest.approx(0.5388062154630595, rel=1e-9)
+
+
+def test_welch_on_constant_samples_is_decided_by_the_sign():
+    w = stats.welch([0.59, 0.59], [0.5, 0.5, 0.5])
+    assert (w.t, w.p_greater, w.p_less, w.df) == (math.inf, 0.0, 1.0, 3.0)
+    tie = stats.welch([0.5, 0.5], [0.5, 0.5])
+    assert (tie.t, tie.p_greater) == (0.0, 0.5)
+    with pytest.raises(ValueError, match="two values"):
+        stats.welch([0.5], [0.5, 0.6])
+
+
+def test_correlations():
+    x, y = [1, 2, 3, 4, 5, 5], [2, 1, 4, 3, 7, 7]  # scipy: pearson 0.8714..., spearman 0.88235...
+    assert stats.pearson(x, y) == pytest.approx(0.8714212528966688, rel=1e-12)
+    assert stats.spearman(x, y) == pytest.approx(0.8823529411764706, rel=1e-12)
+    assert stats.ranks([3, 1, 3, 2]) == [3.5, 1.0, 3.5, 2.0]
+    assert stats.pearson([1, 2], [3, 4]) is None  # too few pairs
+    assert stats.pearson([1, 1, 1], [1, 2, 3]) is None  # constant
+    assert stats.pearson([1, 2, 3], [3, 2, 1]) == pytest.approx(-1.0)
+
+
+# ------------------------------------------------------------------------------------ claims
+def entry(*success: float | None) -> dict:
+    """An eval file with these per-seed success rates (seed i -> value i)."""
+    return {"mean": {"success": 0.0}, "std": {},
+            "per_seed": {str(i): {"success": v, "frames": 1000} for i, v in enumerate(success)}}
+
+
+HIGH = entry(0.95, 0.97, 0.96, 0.98, 0.94, 0.97, 0.96, 0.95)
+MID = entry(0.88, 0.90, 0.87, 0.91, 0.89, 0.86, 0.90, 0.88)
+MID_NOISY = entry(0.70, 0.99, 0.80, 0.97, 0.75, 0.99, 0.85, 0.95)
+
+
+def test_per_seed_values_in_seed_order_without_nulls():
+    e = {"per_seed": {"10": {"success": 0.3}, "2": {"success": 0.1}, "1": {"success": None}}}
+    assert claims.per_seed_values(e) == [0.1, 0.3]
+    assert claims.per_seed_values(None) == [] and claims.per_seed_values({"mean": {}}) == []
+
+
+@pytest.mark.parametrize("a, op, b, expected", [
+    (HIGH, ">", MID, HOLDS),
+    (MID, ">", HIGH, FAILS),              # significantly the other way
+    (MID_NOISY, ">", MID, NOT_SIGNIFICANT),
+    (HIGH, "≥", MID, HOLDS),
+    (MID, "≥", HIGH, FAILS),
+    (entry(0.88, 0.90, 0.87, 0.91), "≥", entry(0.89, 0.90, 0.88, 0.91), NOT_SIGNIFICANT),
+    (entry(0.89, 0.90, 0.88, 0.91), "≥", entry(0.88, 0.90, 0.87, 0.91), HOLDS),
+])
+def test_verdicts(a, op, b, expected):
+    result = claims.check_comparison(Comparison("a", op, "b"), {"a": a, "b": b})
+    assert result.verdict == expected
+    assert (result.n_a, result.n_b) == (len(a["per_seed"]), len(b["per_seed"]))
+
+
+def test_not_run_and_too_few_seeds():
+    cmp = Comparison("a", ">", "b")
+    assert claims.check_comparison(cmp, {"a": HIGH}).verdict == NOT_RUN
+    result = claims.check_comparison(cmp, {"a": HIGH, "b": entry(0.5, None)})
+    assert (result.verdict, result.test, result.n_b) == (TOO_FEW, None, 1)
+
+
+def test_claim_verdict_combines_comparisons():
+    evals = {"dqn-gan-vae": HIGH, "dqn-gan-ae": MID, "dqn-human": entry(*[0.5] * 8)}
+    claim, results = claims.check_claims(evals)[0]
+    assert claim.text == "DQN: GAN-VAE > GAN-AE > Human"
+    assert [r.verdict for r in results] == [HOLDS, HOLDS]
+    assert claims.claim_verdict(results) == HOLDS
+    evals["dqn-human"] = entry(*[0.99] * 8)
+    _, results = claims.check_claims(evals)[0]
+    assert claims.claim_verdict(results) == FAILS
+    assert claims.claim_verdict([results[0], claims.Result(results[0].comparison, NOT_RUN)]) \
+        == NOT_RUN
+
+
+def test_every_paper_claim_is_listed_with_its_pairs():
+    listed = {(c.a, c.op, c.b) for claim in claims.CLAIMS for c in claim.comparisons}
+    assert ("ppo-gan-vae", "≥", "ppo-human") in listed
+    assert ("ppo-human", ">", "gail-adv") in listed and ("ppo-human", ">", "airl-adv") in listed
+    assert ("wdqn-human", ">", "wdqn-keep-human") in listed
+    assert ("transfer-dqn-gan-vae-nohotel", ">", "transfer-dqn-human") in listed
+    assert len(claims.CLAIMS) == 5
+
+
+def test_claims_section_rows():
+    evals = {"dqn-gan-vae": HIGH, "dqn-gan-ae": MID, "wdqn-human": MID,
+             "wdqn-gan-vae": entry(0.9)}
+    md = claims.claims_section(evals, {"dqn-gan-vae": "DQN(GAN-VAE)"})
+    assert md.startswith("## Claims of the paper, tested")
+    rows = [line for line in md.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(rows) == sum(len(c.comparisons) for c in claims.CLAIMS)
+    first = [c.strip() for c in rows[0].strip("|").split(" | ")]
+    w = stats.welch(claims.per_seed_values(HIGH), claims.per_seed_values(MID))
+    assert first[0] == "DQN: GAN-VAE > GAN-AE > Human (§5.1, Table 1)"
+    assert first[1] == "DQN(GAN-VAE) > dqn-gan-ae"
+    assert first[2] == "0.960 ± 0.012 (8)"
+    assert first[4] == f"{w.diff:+.3f}" and first[5] == f"{w.t:.2f} ({w.df:.1f})"
+    assert first[6] == "< 0.0001" and first[7] == "**holds**"
+    assert first[8] == NOT_RUN  # its second comparison (GAN-AE > Human) has no dqn-human
+    wdqn = [c.strip() for c in rows[2].strip("|").split(" | ")]
+    assert wdqn[7] == f"**{TOO_FEW}**"
