@@ -30,6 +30,14 @@ Decisions, where the reference is quirky or silent:
   requestable. recall = TP/(TP+FN) (None without reqt); precision = TP/(TP+FP) (None when
   TP+FP = 0); F1 = harmonic mean, 0 when recall is 0, None when recall is None.
 * **success** = (recall is None or 1) and (book rate is None or 1) and not both None.
+
+Rules ``paper`` (the paper world) are the paper's ConvLab-1 MultiWozEvaluator: it never sees
+the opening user act; cur_domain moves key by key; a booking only through a ``Booking-Book`` Ref
+(for cur_domain), a ``Train-OfferBook`` or ``Train-Inform`` Ref (``Train-OfferBooked`` books
+nothing), a taxi after any ``Taxi-Inform`` Car; book rate skips name, departure and destination
+and compares the rest exactly (times as the DB does); only slots spelt alike as abbreviation
+and full name can be false positives; precision 0 when nothing requested was informed;
+success = book rate 1 and recall 1, one of them (not both) may be undefined.
 """
 
 from __future__ import annotations
@@ -96,9 +104,12 @@ class Evaluator:
         self.cur_domain: str | None = None
         self.booked: dict[str, int] = {}          # domain -> booked DB row
         self.informed: dict[str, set[str]] = {}   # domain -> full slot names the system informed
+        self._heard_opening = False               # paper rules: the opening user act is unseen
 
     def add_user_act(self, act: Mapping[str, list]) -> None:
         """Note a user act (it only moves cur_domain)."""
+        if self.rules == "paper":
+            return self._paper_user_act(act)
         for key in act:
             real = _parse_key(key)[2]
             if real is not None:
@@ -106,6 +117,8 @@ class Evaluator:
 
     def add_system_act(self, act: Mapping[str, list]) -> None:
         """Note a system act: cur_domain, informed slots and bookings."""
+        if self.rules == "paper":
+            return self._paper_system_act(act)
         for key in act:
             real = _parse_key(key)[2]
             if real is not None:
@@ -156,6 +169,8 @@ class Evaluator:
 
     def inform_f1(self) -> tuple[float | None, float | None, float | None]:
         """(precision, recall, F1) of the informed slots against the requested ones."""
+        if self.rules == "paper":
+            return self._paper_inform_f1()
         tp, fn, fp = self._inform_counts()
         precision = tp / (tp + fp) if tp + fp else None
         recall = tp / (tp + fn) if tp + fn else None
@@ -184,6 +199,9 @@ class Evaluator:
 
     def book_rate(self) -> float | None:
         """Mean over the scored domains of the booked entity's constraint share (None: none)."""
+        if self.rules == "paper":
+            scores = self._paper_book_scores()
+            return sum(scores) / len(scores) if scores else None
         scores = self._book_scores()
         if not scores:
             return None
@@ -191,6 +209,8 @@ class Evaluator:
 
     def success(self) -> bool:
         """All requested slots informed and all required bookings right, with something to score."""
+        if self.rules == "paper":
+            return self._paper_success()
         tp, fn, _ = self._inform_counts()
         scores = self._book_scores()
         if tp + fn == 0 and not scores:
@@ -226,6 +246,163 @@ class Evaluator:
             "book_rate": self.book_rate(),
             "success": self.success(),
         }
+
+    # --- the paper's rules (rules="paper") -------------------------------------------------------
+
+    def _paper_user_act(self, act: Mapping[str, list]) -> None:
+        if not self._heard_opening:  # the paper's evaluator gets its goal after the opening act
+            self._heard_opening = True
+            return
+        for key in act:
+            domain = key.partition("-")[0].lower()
+            if domain in _PAPER_MAPPING:
+                self.cur_domain = domain
+
+    def _paper_system_act(self, act: Mapping[str, list]) -> None:
+        """cur_domain moves key by key; bookings only through the paper's three Ref acts."""
+        self._heard_opening = True
+        for key, pairs in act.items():
+            domain, _, intent = key.lower().partition("-")
+            mapping = _PAPER_MAPPING.get(domain)
+            if mapping is not None:
+                self.cur_domain = domain
+            inform = mapping is not None and intent in _PAPER_INFORM
+            for slot, value in pairs:
+                slot = slot.lower()
+                if slot == "ref":
+                    if domain == "booking" and intent == "book":
+                        self._paper_book(self.cur_domain, value)
+                    elif domain == "train" and intent in ("offerbook", "inform"):
+                        self._paper_book("train", value)
+                elif domain == "taxi" and intent == "inform" and slot == "car":
+                    self.booked.setdefault("taxi", 0)
+                if inform:
+                    full = mapping.get(slot)
+                    if full is not None:
+                        informed = self.informed.get(domain)
+                        if informed is None:
+                            informed = self.informed[domain] = set()
+                        informed.add(full)
+
+    def _paper_book(self, domain: str | None, ref: str) -> None:
+        if (domain in _BOOKABLE and domain not in self.booked and len(ref) == 8
+                and ref.isascii() and ref.isdigit() and int(ref) < self.db.size(domain)):
+            self.booked[domain] = int(ref)
+
+    def _paper_book_scores(self) -> list[float]:
+        """Per scored domain, the share of info constraints (bar name/departure/destination) the
+        booked row meets with the paper's tests (times parsed, others exact after strip)."""
+        out = []
+        for d in self.goal.domains:
+            g = self.goal.spec[d]
+            info = g["info"]
+            if not g["book"] or not info:
+                continue
+            row = self.booked.get(d)
+            if row is None:
+                out.append(0.0)
+                continue
+            if d == "taxi":
+                out.append(1.0)
+                continue
+            entity = self.db.record(d, row)
+            total = match = 0
+            for k, v in info.items():
+                if k in _PAPER_UNSCORED:
+                    continue
+                total += 1
+                e = entity.get(k)
+                if k == "leaveAt" or k == "arriveBy":
+                    want, got = _paper_time(v), _paper_time(e)
+                    if want is None or got is None or (
+                            want <= got if k == "leaveAt" else want >= got):
+                        match += 1
+                elif isinstance(e, str) and v.strip() == e.strip():
+                    match += 1
+            if total:
+                out.append(match / total)
+        return out
+
+    def _paper_counts(self) -> tuple[int, int, int]:
+        tp = fn = fp = 0
+        spec = self.goal.spec
+        for d in self.goal.domains:
+            informed = self.informed.get(d, ())
+            for s in dict.fromkeys(spec[d]["reqt"]):
+                if s in informed:
+                    tp += 1
+                else:
+                    fn += 1
+        for d, slots in self.informed.items():
+            g = spec.get(d)
+            reqt = g["reqt"] if g else ()
+            info = g["info"] if g else {}
+            for s in slots & _PAPER_FP_SLOTS[d]:
+                if s not in reqt and s not in info:
+                    fp += 1
+        return tp, fn, fp
+
+    def _paper_inform_f1(self) -> tuple[float | None, float | None, float | None]:
+        tp, fn, fp = self._paper_counts()
+        if tp + fn == 0:
+            return None, None, None
+        recall = tp / (tp + fn)
+        if tp == 0:  # the paper's ZeroDivisionError branch
+            return 0.0, recall, 0.0
+        precision = tp / (tp + fp)
+        return precision, recall, 2 * precision * recall / (precision + recall)
+
+    def _paper_success(self) -> bool:
+        book = self.book_rate()
+        recall = self._paper_inform_f1()[1]
+        if book is None:
+            return recall == 1
+        return book == 1 and (recall is None or recall == 1)
+
+
+def _paper_time(value: object) -> int | None:
+    """``"HH:MM"`` as HH*100+MM, the paper's evaluator's reading (None: unreadable)."""
+    if not isinstance(value, str):
+        return None
+    parts = value.split(":")
+    if len(parts) < 2:
+        return None
+    try:
+        return int(parts[0]) * 100 + int(parts[1])
+    except ValueError:
+        return None
+
+
+# The paper evaluator's act slots (lower-case abbreviations) -> full names, per domain; only
+# these count as informed, and only these domains move cur_domain.
+_PAPER_MAPPING: dict[str, dict[str, str]] = {
+    "attraction": {"addr": "address", "area": "area", "fee": "entrance fee", "name": "name",
+                   "phone": "phone", "post": "postcode", "type": "type"},
+    "hospital": {"post": "postcode", "phone": "phone", "addr": "address",
+                 "department": "department"},
+    "hotel": {"addr": "address", "area": "area", "internet": "internet", "parking": "parking",
+              "name": "name", "phone": "phone", "post": "postcode", "price": "pricerange",
+              "stars": "stars", "type": "type"},
+    "police": {"post": "postcode", "phone": "phone", "addr": "address"},
+    "restaurant": {"addr": "address", "area": "area", "food": "food", "name": "name",
+                   "phone": "phone", "post": "postcode", "price": "pricerange"},
+    "taxi": {"car": "car type", "phone": "phone"},
+    "train": {"id": "trainID", "arrive": "arriveBy", "day": "day", "depart": "departure",
+              "dest": "destination", "time": "duration", "leave": "leaveAt", "ticket": "price"},
+}
+# The slots that can be false positives: the paper lists requestable slots as abbreviations and
+# compares full names against them, so only names spelt the same both ways ever match.
+_PAPER_FP_SLOTS: dict[str, frozenset[str]] = {
+    "attraction": frozenset({"phone", "area", "type"}),
+    "hospital": frozenset({"phone"}),
+    "hotel": frozenset({"phone", "internet", "parking", "area", "type", "stars"}),
+    "police": frozenset({"phone"}),
+    "restaurant": frozenset({"phone", "area", "food"}),
+    "taxi": frozenset({"phone"}),
+    "train": frozenset(),
+}
+_PAPER_INFORM: frozenset[str] = frozenset({"inform", "recommend", "offerbook", "offerbooked"})
+_PAPER_UNSCORED: frozenset[str] = frozenset({"name", "departure", "destination"})
 
 
 @dataclass(frozen=True)
