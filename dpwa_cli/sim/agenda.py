@@ -28,6 +28,11 @@ Behaviour follows ConvLab's agenda with the CL1 HEAD fixes, plus these documente
 
 The turn counter adds 2 per user turn (the opening one too); once it exceeds ``max_turn`` the user
 says bye without reacting, so a dialogue has at most ``max_turn // 2`` system actions.
+
+The worlds' users (:mod:`dpwa_cli.sim.world`) undo these choices where their real code differs:
+``paper_compat`` gives :class:`PaperAgendaUser`, the paper's own user bug for bug (checked act
+for act against its code in lockstep), and ``time_aware=False`` alone makes this user compare
+times like any other value.
 """
 
 from __future__ import annotations
