@@ -2,19 +2,40 @@
 
 from __future__ import annotations
 
+import io
+import sys
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import torch
 
-from dpwa_cli.atomic import atomic_path
+from dpwa_cli.atomic import write_bytes
 from dpwa_cli.errors import DpwaError
 
 
 def save(path: str | Path, payload: Mapping) -> None:
-    """Write ``payload`` (tensors and plain Python values) to ``path`` under a temporary name."""
-    with atomic_path(path) as tmp:
-        torch.save(dict(payload), tmp)
+    """Write ``payload`` (tensors and plain Python values) to ``path`` under a temporary name.
+
+    Equal payloads give equal bytes: serialised in memory (``torch.save`` to a file records the
+    file's name as the zip's root folder) after :func:`_canonical` (pickle's output depends on
+    which equal strings and containers are the same object, e.g. after a resume)."""
+    buffer = io.BytesIO()
+    torch.save(_canonical(dict(payload)), buffer)
+    write_bytes(path, buffer.getvalue())
+
+
+def _canonical(obj: Any) -> Any:
+    """Fresh containers and interned strings, so object identity no longer shapes the pickle."""
+    if isinstance(obj, dict):
+        return {_canonical(k): _canonical(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, tuple):
+        return tuple(_canonical(v) for v in obj)
+    if type(obj) is str:
+        return sys.intern(obj)
+    return obj
 
 
 def load(path: str | Path, what: str, hint: str = "") -> dict:

@@ -6,6 +6,7 @@ The train and evaluate stages fan these jobs out over seeds with :mod:`dpwa_cli.
 
 from __future__ import annotations
 
+import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,7 @@ from dpwa_cli.agents.checkpoint import (
 from dpwa_cli.agents.dqn import DQNConfig
 from dpwa_cli.agents.evaluation import EnvFn, run_episodes
 from dpwa_cli.agents.ppo import PPOConfig
+from dpwa_cli.atomic import exchange, lock, scratch_dir, scratch_name, write_text
 from dpwa_cli.errors import DpwaError
 
 #: goal seeds of the final evaluation: outside the training and during-training ranges
@@ -116,12 +118,20 @@ def _reward_model(path: Path):
 
 
 def train_seed(job: SeedJob) -> dict:
-    """Train one seed; an *interrupted* run resumes from ``out_dir``/resume.pt. A finished run, or
-    one saved with other settings, is discarded and trained afresh: DVC only re-runs a finished
-    stage when something it depends on (code, params, data) has changed."""
-    files = RunFiles(job.out_dir)
-    if files.resume.exists() and load_checkpoint(files.resume, RESUME_FORMAT).get("finished"):
-        shutil.rmtree(job.out_dir)
+    """Train one seed under its lock (a second trainer of the same seed is refused).
+
+    An *interrupted* run resumes from ``out_dir``/resume.pt. A finished run, or one saved with
+    other settings, is retrained afresh (DVC only re-runs a finished stage when something it
+    depends on has changed) by :func:`train_protected`: beside the old one, which it replaces
+    only when complete."""
+    out_dir = Path(job.out_dir)
+    with lock(out_dir, f"a trainer of {job.pair} seed {job.seed}"):
+        run = _trainer(job)
+        return train_protected(out_dir, run, resume=job.resume)
+
+
+def _trainer(job: SeedJob):
+    """``run(out_dir, resume) -> summary`` for ``job`` (env, reward and human data loaded once)."""
     spec, _ = parse_pair(job.pair)
     inp = job.inputs
     env_fn = make_env_fn(inp)
@@ -135,22 +145,97 @@ def train_seed(job: SeedJob) -> dict:
         kwargs["discriminator_init"] = load_discriminator(
             _required(inp.discriminator, "discriminator", job.pair), spec.ppo_reward)
 
-    def run(resume: bool) -> dict:
-        return registry.train_run(spec.agent, spec.reward, job.seed, job.config, job.out_dir,
+    def run(out_dir: Path, resume: bool) -> dict:
+        return registry.train_run(spec.agent, spec.reward, job.seed, job.config, out_dir,
                                   env_fn, reward_fn=reward_fn, human=human, resume=resume,
                                   **kwargs)
 
-    try:
-        return run(job.resume)
-    except StaleResume:
-        pass
-    shutil.rmtree(job.out_dir, ignore_errors=True)
-    return run(False)
+    return run
+
+
+def staging_dirs(out_dir: Path) -> tuple[Path, Path, Path]:
+    """(new, old, marker): where a retraining of ``out_dir`` runs, where the run it replaces
+    waits (systems without an atomic exchange), and the swap's marker file; all in the scratch
+    directory, outside the DVC outputs."""
+    base = scratch_dir(out_dir.parent) / "runs" / scratch_name(out_dir)
+    return tuple(base.with_name(f"{base.name}.{ext}") for ext in ("new", "old", "swap"))
+
+
+def train_protected(out_dir: Path, run, resume: bool = True) -> dict:
+    """``run(out_dir, resume)`` without ever losing a finished policy (call it under
+    :func:`~dpwa_cli.atomic.lock`).
+
+    An interrupted run resumes in place; an empty or missing ``out_dir`` trains in place; any
+    other (a finished run, one of other settings, ``resume=False`` over existing files) trains
+    in a staging directory (itself resumable after a kill) that replaces ``out_dir`` only when
+    complete, in one atomic exchange; :func:`recover` completes a swap a kill cut short."""
+    out_dir = Path(out_dir)
+    new, _, marker = staging_dirs(out_dir)
+    recover(out_dir)
+    files = RunFiles(out_dir)
+    if resume and files.resume.exists() and not _finished(files):
+        try:
+            return run(out_dir, True)
+        except StaleResume:
+            pass
+    if not out_dir.is_dir() or not any(out_dir.iterdir()):
+        return run(out_dir, False)
+    result = None
+    if resume and RunFiles(new).resume.exists():
+        try:
+            result = run(new, True)
+        except StaleResume:
+            pass
+    if result is None:
+        shutil.rmtree(new, ignore_errors=True)
+        result = run(new, False)
+    write_text(marker, f"{new.stat().st_ino}\n")  # identifies the new run's directory
+    _finish_swap(out_dir, int(marker.read_text()))
+    return result
+
+
+def recover(out_dir: Path) -> None:
+    """Finish a swap of :func:`train_protected` that a kill interrupted (call under the lock)."""
+    out_dir = Path(out_dir)
+    marker = staging_dirs(out_dir)[2]
+    if marker.exists():
+        try:
+            inode = int(marker.read_text())
+        except ValueError:
+            raise DpwaError(f"{marker}: corrupt swap marker of {out_dir}; delete it") from None
+        _finish_swap(out_dir, inode)
+
+
+def _finish_swap(out_dir: Path, inode: int) -> None:
+    """Put the staged run (directory ``inode``) at ``out_dir``, then delete the old run: an
+    exchange where the system has one, else two renames (``out_dir`` -> old, new -> ``out_dir``);
+    each step is repeated safely after a kill."""
+    new, old, marker = staging_dirs(out_dir)
+    if not (out_dir.exists() and out_dir.stat().st_ino == inode):  # not yet in place
+        if new.exists() and new.stat().st_ino == inode:
+            if out_dir.exists() and not exchange(new, out_dir):
+                shutil.rmtree(old, ignore_errors=True)
+                os.replace(out_dir, old)
+            if not out_dir.exists():
+                os.replace(new, out_dir)
+        elif not out_dir.exists() and old.exists():  # the staged run is gone: keep the old one
+            os.replace(old, out_dir)
+    shutil.rmtree(new, ignore_errors=True)  # after an exchange: the old run
+    shutil.rmtree(old, ignore_errors=True)
+    marker.unlink()
+
+
+def _finished(files: RunFiles) -> bool:
+    return files.resume.exists() and bool(load_checkpoint(files.resume, RESUME_FORMAT)
+                                          .get("finished"))
 
 
 def evaluate_seed(job: SeedJob) -> dict:
     """The best checkpoint of one seed on ``job.eval_seeds`` (fresh goals)."""
     files = RunFiles(job.out_dir)
+    if not files.best.exists():
+        with lock(job.out_dir, f"a trainer of {job.pair} seed {job.seed}"):
+            recover(job.out_dir)  # a retraining killed while it moved in
     if not files.best.exists():
         raise DpwaError(f"{files.best}: no trained policy (run `dvc repro train@{job.pair}`)")
     policy, payload = load_policy(files.best)

@@ -73,24 +73,57 @@ def value(entry: Mapping[str, Any] | None, key: str, stat: str = "mean") -> floa
 
 # ------------------------------------------------------------------------------------- curves
 def read_curve(path: str | Path) -> pd.DataFrame:
-    """One seed's ``curve.tsv``: column ``frames`` (int, unique) and its numeric columns."""
+    """One seed's ``curve.tsv``: column ``frames`` (int, unique) and its numeric columns.
+
+    Strict, as the trainer writes it whole: every row has the header's fields, every cell is a
+    number or empty, the file ends with a newline; anything else (a truncated or hand-edited
+    file) is a DpwaError naming the file and line, never a silently dropped row or column."""
     path = Path(path)
     try:
-        df = pd.read_csv(path, sep="\t")
+        text = path.read_text()
     except FileNotFoundError:
         raise DpwaError(f"{path}: curve file not found") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+    except (OSError, UnicodeDecodeError) as exc:
         raise DpwaError(f"{path}: corrupt curve file ({type(exc).__name__})") from None
-    if "frames" not in df.columns:
+    if not text.strip():
+        raise DpwaError(f"{path}: corrupt curve file (empty)")
+    lines = text.split("\n")
+    if lines[-1] != "":
+        raise DpwaError(f"{path}: line {len(lines)}: truncated (no newline at the end of the file)")
+    header = lines[0].split("\t")
+    if "frames" not in header:
         raise DpwaError(f"{path}: curve file has no 'frames' column")
-    frames = pd.to_numeric(df["frames"], errors="coerce")
+    if len(set(header)) != len(header) or "" in header:
+        raise DpwaError(f"{path}: line 1: empty or repeated column names ({lines[0]!r})")
+    if len(lines) < 3:
+        raise DpwaError(f"{path}: curve file has a header but no rows")
+    rows = []
+    for number, line in enumerate(lines[1:-1], start=2):
+        cells = line.split("\t")
+        if len(cells) != len(header):
+            raise DpwaError(f"{path}: line {number}: {len(cells)} fields, expected {len(header)} "
+                            f"({', '.join(header)}): truncated or malformed row")
+        rows.append([_number(c, path, number, col) for c, col in zip(cells, header, strict=True)])
+    df = pd.DataFrame(rows, columns=header, dtype="float64")
+    frames = df["frames"]
     if frames.isna().any() or (frames != frames.round()).any():
         raise DpwaError(f"{path}: 'frames' must be whole numbers in every row")
     if frames.duplicated().any():
         raise DpwaError(f"{path}: 'frames' repeats a value")
-    numeric = df.drop(columns="frames").select_dtypes("number")
-    out = pd.concat([frames.astype("int64").rename("frames"), numeric], axis=1)
+    out = pd.concat([frames.astype("int64").rename("frames"), df.drop(columns="frames")], axis=1)
     return out.sort_values("frames").reset_index(drop=True)
+
+
+def _number(cell: str, path: Path, line: int, column: str) -> float:
+    if cell == "":
+        return math.nan
+    try:
+        return float(cell)
+    except ValueError:
+        if column == "frames":
+            raise DpwaError(f"{path}: 'frames' must be whole numbers in every row (line {line}: "
+                            f"{cell!r})") from None
+        raise DpwaError(f"{path}: line {line}: {column} is not a number ({cell!r})") from None
 
 
 def seed_curves(policy_dir: str | Path, pair: str) -> dict[int, pd.DataFrame]:
