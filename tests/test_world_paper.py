@@ -393,3 +393,85 @@ def test_paper_rule_system_completes_in_the_paper_world(mirror_dir, monkeypatch)
         out = play(agent, session, episode_seeds(20200202, 50))
     assert out["complete"] >= 0.95 and out["success"] >= 0.9
     assert out["capped"] == 0.0
+
+
+def _lockstep(agent, n: int) -> tuple[int, list]:
+    """Play ``n`` dialogues of the paper's loop (its goal generator and user, ``agent`` live) and
+    let PaperAgendaUser answer every system act too, from the same goal, initial agenda and
+    random stream; (dialogues compared, first differences)."""
+    import numpy as np
+    from convlab.modules.policy.user.multiwoz.policy_agenda_multiwoz import (
+        UserPolicyAgendaMultiWoz,
+    )
+
+    from dpwa_cli.multiwoz.db import Database
+
+    with contextlib.redirect_stdout(sys.stderr):
+        paper = UserPolicyAgendaMultiWoz(max_goal_num=0)
+    db = Database.load(PEER_CL1.parents[1] / "multiwoz" / "db").with_routes(False)
+
+    def low(act: dict) -> dict:
+        return {k: [[s, str(v).lower()] for s, v in p] for k, p in act.items()}
+
+    diffs = []
+    random.seed(20200202)
+    seeds = [random.randint(1, 100000) for _ in range(n)]
+    for seed in seeds:
+        random.seed(seed)
+        np.random.seed(seed)
+        paper.init_session()
+        g = paper.goal
+        spec = {d: {"info": dict(g.domain_goals[d].get("info", {})),
+                    "reqt": list(g.domain_goals[d].get("reqt", {})),
+                    "book": dict(g.domain_goals[d].get("book", {})),
+                    "fail_info": dict(g.domain_goals[d].get("fail_info", {})),
+                    "fail_book": dict(g.domain_goals[d].get("fail_book", {}))} for d in g.domains}
+        ours = AgendaUser(db, PAPER)
+        ours.reset(Goal(list(g.domains), spec), random.Random(0))
+        # the paper's initial agenda, then its opening turn
+        ours._stack = [(it["diaact"], it["slot"], str(it["value"]).lower())
+                       for it in paper.agenda._Agenda__stack]
+        ours._rng = random
+        before = random.getstate()
+        usr, over, _ = paper.predict(None, "null")
+        after = random.getstate()
+        random.setstate(before)
+        ours._turn, ours._push_num, ours.done = 2, 0, False
+        ours._paper_next_incomplete()
+        ours._finish_turn()
+        mine = ours._pop()
+        agent.reset()
+        turn = 0
+        while True:
+            if random.getstate() != after or low(mine) != low(usr) or ours.done != over:
+                diffs.append((seed, turn, mine, usr))
+                break
+            if over:
+                if ours.complete != bool(paper.goal.task_complete()):
+                    diffs.append((seed, "complete"))
+                break
+            system_act = agent.respond({k: [list(p) for p in v] for k, v in usr.items()})
+            before = random.getstate()
+            usr, over, _ = paper.predict(None, {k: [list(p) for p in v]
+                                                for k, v in system_act.items()})
+            after = random.getstate()
+            random.setstate(before)
+            mine = ours.respond(system_act)
+            turn += 1
+    return len(seeds), diffs
+
+
+@pytest.mark.peer
+@pytest.mark.mirror
+@pytest.mark.parametrize("factory", ["rule_agent", "random_agent"])
+def test_paper_user_matches_the_papers_user_act_for_act(mirror_dir, monkeypatch,
+                                                        factory) -> None:
+    state = random.getstate()
+    try:
+        with _cl1_importable(monkeypatch):
+            with contextlib.redirect_stdout(sys.stderr):
+                agent = load_factory(f"cl1_rule_agent:{factory}", PEER_CL1)()
+            n, diffs = _lockstep(agent, 40)
+    finally:
+        random.setstate(state)
+    assert n == 40 and diffs == []
