@@ -1,19 +1,32 @@
-"""The `dpwa` command line: the same functions the DVC stages run, plus inspection tools."""
+"""The `dpwa` command line: the same functions the DVC stages run, plus inspection tools.
+
+Commands that produce a pipeline output go through DVC (``dpwa evaluate`` runs ``dvc repro
+evaluate@<pair>``, cached when up to date, and prints the result; ``dpwa train`` without
+overrides runs ``dvc repro train@<pair>``); ad-hoc runs (``dpwa train --seeds 7 --frames ...``)
+write under ``runs/adhoc/`` and never touch a DVC output. Names (agents, rewards, worlds,
+policies) are enums, so ``--help`` lists them and shells complete them.
+"""
 
 from __future__ import annotations
 
 import functools
+import json
+import subprocess
+import sys
+from enum import Enum
 from pathlib import Path
+from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.measure import Measurement
 from rich.table import Table
 
 from dpwa_cli import params as params_io
 from dpwa_cli.errors import DpwaError
 
 app = typer.Typer(help="Guided dialogue policy learning without adversarial learning in the loop.",
-                  no_args_is_help=True, add_completion=False)
+                  no_args_is_help=True, add_completion=True)
 inspect_app = typer.Typer(help="Look inside pipeline artifacts.", no_args_is_help=True)
 app.add_typer(inspect_app, name="inspect")
 reward_app = typer.Typer(help="Learned reward models.", no_args_is_help=True)
@@ -21,7 +34,86 @@ app.add_typer(reward_app, name="reward")
 console = Console()
 err_console = Console(stderr=True)
 
-ParamsOpt = typer.Option(Path("params.yaml"), "--params", help="Parameter file.")
+ADHOC_ROOT = Path("runs/adhoc")
+EVAL_KEYS = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions")
+
+
+# --- names (kept equal to the registry's by tests/test_cli.py) -------------------------------
+
+class Agent(str, Enum):
+    """Agents of the agent x reward pairs (dpwa_cli.agents.registry)."""
+
+    dqn = "dqn"
+    wdqn = "wdqn"
+    wdqn_keep = "wdqn-keep"
+    ppo = "ppo"
+    gail = "gail"
+    airl = "airl"
+    supervised = "supervised"
+
+
+class Reward(str, Enum):
+    """Rewards of the pairs: r_Human, a learned reward model, or a baseline's own."""
+
+    human = "human"
+    gan_ae = "gan-ae"
+    gan_vae = "gan-vae"
+    gan_vae_nohotel = "gan-vae-nohotel"
+    gan_vae_full_factored = "gan-vae-full-factored"
+    adv = "adv"
+    tf = "tf"
+
+
+class RewardModelName(str, Enum):
+    """A reward model: a learned reward's name or its reward@<name> stage (models/reward/)."""
+
+    gan_vae = "gan-vae"
+    gan_ae = "gan-ae"
+    gan_vae_nohotel = "gan-vae-nohotel"
+    gan_vae_full_factored = "gan-vae-full-factored"
+    gan_vae_full = "gan-vae-full"
+    gan_ae_full = "gan-ae-full"
+    gan_ae_nohotel = "gan-ae-nohotel"
+    gan_vae_fullfactored = "gan-vae-fullfactored"
+
+
+class WorldName(str, Enum):
+    """Simulated worlds (dpwa_cli.sim.world)."""
+
+    paper = "paper"
+    convlab2 = "convlab2"
+
+
+class PolicyName(str, Enum):
+    """Built-in system policies."""
+
+    rule = "rule"
+    random = "random"
+
+
+class Split(str, Enum):
+    train = "train"
+    val = "val"
+    test = "test"
+
+
+# --- shared options ---------------------------------------------------------------------------
+
+ParamsOpt = Annotated[Path, typer.Option("--params", help="Parameter file.")]
+DbOpt = Annotated[Path, typer.Option("--db", help="Directory of <domain>_db.json.")]
+VocabOpt = Annotated[Path, typer.Option("--vocab", help="Action vocabulary.")]
+GoalsOpt = Annotated[Path | None, typer.Option(
+    "--goal-model", help="Goal model (default: data/goals/<the world's model>.json).")]
+GoalSplitOpt = Annotated[Path | None, typer.Option(
+    "--goal-split", help="Play the verbatim goals of this ConvLab split file instead.")]
+WorldOpt = Annotated[WorldName | None, typer.Option(
+    "--world", help="Simulated world (default: dpwa's own rules).")]
+AgentOpt = Annotated[Agent, typer.Option("--agent", help="Agent of the pair.")]
+RewardOpt = Annotated[Reward, typer.Option("--reward", help="Reward of the pair.")]
+SeedsOpt = Annotated[str | None, typer.Option(
+    "--seeds", help="Comma-separated seeds (default: train.seeds).")]
+DB_DIR = Path("data/raw/multiwoz/db")
+VOCAB = Path("data/vocab/actions.json")
 
 
 def one_line_errors(fn):
@@ -32,15 +124,39 @@ def one_line_errors(fn):
         try:
             return fn(*args, **kwargs)
         except DpwaError as exc:
-            err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+            message = " ".join(str(exc).split())
+            err_console.print(f"[red]error:[/red] {message}", highlight=False, soft_wrap=True)
             raise typer.Exit(1) from None
 
     return wrapper
 
 
+def _value(name: Enum | str | None) -> str | None:
+    return name.value if isinstance(name, Enum) else name
+
+
+def _print_wide(table: Table) -> None:
+    """Print ``table`` at its natural width (never squeezing headers into a narrow terminal)."""
+    width = Measurement.get(console, console.options.update_width(10_000), table).maximum
+    out = console if width <= console.width else Console(width=width)
+    out.print(table)
+
+
+def _fmt(value) -> str:
+    return f"{value:.4f}" if isinstance(value, float) else str(value)
+
+
+def _pm(mean, std) -> str:
+    return "—" if mean is None else f"{mean:.3f} ± {std or 0.0:.3f}"
+
+
+# --- data stages ------------------------------------------------------------------------------
+
 @app.command()
 @one_line_errors
-def fetch(params: Path = ParamsOpt, dest: Path = typer.Option(Path("data/raw/multiwoz"))) -> None:
+def fetch(params: ParamsOpt = Path("params.yaml"),
+          dest: Annotated[Path, typer.Option(help="Where to put the files.")] = Path(
+              "data/raw/multiwoz")) -> None:
     """Fetch the MultiWOZ split files and DBs (mirror copy or pinned download, SHA-256 checked)."""
     from dpwa_cli.data.fetch import fetch as fetch_files
     from stages.fetch import config_from_params
@@ -52,7 +168,7 @@ def fetch(params: Path = ParamsOpt, dest: Path = typer.Option(Path("data/raw/mul
 
 @app.command()
 @one_line_errors
-def preprocess(params: Path = ParamsOpt) -> None:
+def preprocess(params: ParamsOpt = Path("params.yaml")) -> None:
     """Replay every split through the DST into data/processed/{train,val,test}.parquet."""
     from stages import preprocess as stage
 
@@ -63,7 +179,7 @@ def preprocess(params: Path = ParamsOpt) -> None:
 
 @app.command()
 @one_line_errors
-def vocab(params: Path = ParamsOpt) -> None:
+def vocab(params: ParamsOpt = Path("params.yaml")) -> None:
     """Build the action vocabulary and the action-labelled tables in data/vocab/."""
     from stages import vocab as stage
 
@@ -76,39 +192,41 @@ def _print_split_metrics(result: dict) -> None:
     table = Table("split", *[k for k in result["train"]])
     for split in ("train", "val", "test"):
         table.add_row(split, *[_fmt(v) for v in result[split].values()])
-    console.print(table)
+    _print_wide(table)
 
 
-def _fmt(value) -> str:
-    return f"{value:.4f}" if isinstance(value, float) else str(value)
+# --- simulation -------------------------------------------------------------------------------
 
-
-DbOpt = typer.Option(Path("data/raw/multiwoz/db"), "--db", help="Directory of <domain>_db.json.")
-VocabOpt = typer.Option(Path("data/vocab/actions.json"), "--vocab", help="Action vocabulary.")
-GoalsOpt = typer.Option(Path("data/goals/goal_model.json"), "--goal-model", help="Goal model.")
-GoalSplitOpt = typer.Option(None, "--goal-split",
-                            help="Play the verbatim goals of this ConvLab split file instead.")
-
-
-def _resources(db: Path, vocab: Path, goal_model: Path, goal_split: Path | None):
+def _resources(db: Path, vocab: Path, goal_model: Path | None, goal_split: Path | None,
+               world: str | None = None):
     from dpwa_cli.sim.env import SimResources
+    from dpwa_cli.sim.world import get_world, goal_model_name
 
-    return SimResources.load(db, vocab, goal_model, goal_split)
+    w = get_world(world, "--world") if world is not None else None
+    if goal_model is None and goal_split is None:
+        goal_model = Path("data/goals") / f"{goal_model_name(w)}.json"
+    return SimResources.load(db, vocab, goal_model, goal_split, world=w)
 
 
 @app.command()
 @one_line_errors
 def simulate(
-    policy: str = typer.Option("rule", help="rule | random"),
-    dialogues: int = typer.Option(1000, min=1),
-    seed: int = typer.Option(0),
-    as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
-    db: Path = DbOpt, vocab: Path = VocabOpt, goal_model: Path = GoalsOpt,
-    goal_split: Path = GoalSplitOpt,
+    policy: Annotated[PolicyName, typer.Option(help="Built-in system policy.")] = PolicyName.rule,
+    agent: Annotated[str | None, typer.Option(
+        "--agent", metavar="MODULE:FACTORY",
+        help="An external act-level system instead of --policy: FACTORY() returns an object with "
+             "reset() and respond(user_act) -> system_act.")] = None,
+    agent_path: Annotated[Path | None, typer.Option(
+        help="Directory put first on sys.path to import --agent's module.")] = None,
+    world: WorldOpt = None,
+    dialogues: Annotated[int, typer.Option(min=1)] = 1000,
+    seed: int = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+    db: DbOpt = DB_DIR, vocab: VocabOpt = VOCAB, goal_model: GoalsOpt = None,
+    goal_split: GoalSplitOpt = None,
 ) -> None:
-    """Simulate dialogues of the rule or random system policy against the agenda user."""
-    import json
-
+    """Simulate dialogues of a system (rule, random, or any act-level agent) against the agenda
+    user; print the mean metrics."""
     from rich.progress import track
 
     from dpwa_cli.sim.session import (
@@ -120,23 +238,34 @@ def simulate(
     )
     from dpwa_cli.sim.session import rule_policy as make_rule
 
-    if policy not in ("rule", "random"):
-        raise DpwaError(f"--policy: expected 'rule' or 'random', got {policy!r}")
-    res = _resources(db, vocab, goal_model, goal_split)
+    world_name = _value(world)
+    res = _resources(db, vocab, goal_model, goal_split, world_name)
     session = res.session()
-    rule = make_rule(res.db) if policy == "rule" else None
-    episodes = []
-    for s in track(episode_seeds(seed, dialogues), description=f"simulate {policy}",
-                   transient=True, disable=as_json, console=err_console):
-        act = rule or random_policy(derive_seed(s, "policy"), len(res.vocab))
-        episodes.append(run_episode(session, s, act))
-    result = {"policy": policy, "dialogues": dialogues, "seed": seed, **aggregate(episodes)}
+    seeds = episode_seeds(seed, dialogues)
+    if agent is not None:
+        from dpwa_cli.sim.external import load_factory, play
+
+        system = load_factory(agent, agent_path)()
+        label = agent
+        metrics = play(system, session, seeds)
+    else:
+        label = _value(policy)
+        rule = make_rule(res.db) if label == "rule" else None
+        episodes = []
+        for s in track(seeds, description=f"simulate {label}", transient=True,
+                       disable=as_json, console=err_console):
+            act = rule or random_policy(derive_seed(s, "policy"), len(res.vocab))
+            episodes.append(run_episode(session, s, act))
+        metrics = aggregate(episodes)
+    result = {"policy": label, "world": world_name, "dialogues": dialogues, "seed": seed,
+              **metrics}
     if as_json:
         print(json.dumps(result, indent=2, sort_keys=True))
         return
-    table = Table("metric", "value", title=f"{policy} policy, {dialogues} dialogues, seed {seed}")
+    title = f"{label}, {dialogues} dialogues, seed {seed}, world {world_name or 'dpwa'}"
+    table = Table("metric", "value", title=title)
     for key, value in result.items():
-        if key not in ("policy", "dialogues", "seed"):
+        if key not in ("policy", "world", "dialogues", "seed"):
             table.add_row(key, _fmt(value))
     console.print(table)
 
@@ -144,54 +273,59 @@ def simulate(
 @app.command()
 @one_line_errors
 def synth(
-    dialogues: int = typer.Option(100, min=1),
-    seed: int = typer.Option(0),
-    out: Path = typer.Option(Path("data/synth/synth.json.zip"), help="ConvLab split file to write."),
-    policy: str = typer.Option("rule", help="rule | random"),
-    db: Path = DbOpt, vocab: Path = VocabOpt, goal_model: Path = GoalsOpt,
-    goal_split: Path = GoalSplitOpt,
+    dialogues: Annotated[int, typer.Option(min=1)] = 100,
+    seed: int = 0,
+    out: Annotated[Path, typer.Option(help="ConvLab split file to write.")] = Path(
+        "data/synth/synth.json.zip"),
+    policy: Annotated[PolicyName, typer.Option(help="System policy.")] = PolicyName.rule,
+    world: WorldOpt = None,
+    db: DbOpt = DB_DIR, vocab: VocabOpt = VOCAB, goal_model: GoalsOpt = None,
+    goal_split: GoalSplitOpt = None,
 ) -> None:
     """Write simulated dialogues in the ConvLab format (usable as a split by fetch/preprocess)."""
     from dpwa_cli.sim import synth as synth_lib
 
-    res = _resources(db, vocab, goal_model, goal_split)
-    result = synth_lib.synthesise(dialogues, seed, res.db, res.vocab, res.goals, policy,
+    res = _resources(db, vocab, goal_model, goal_split, _value(world))
+    result = synth_lib.synthesise(dialogues, seed, res.db, res.vocab, res.goals, _value(policy),
                                   normalizer=res.normalizer)
     synth_lib.save(result, out)
-    console.print(f"wrote {len(result)} {policy}-policy dialogues to {out}")
+    console.print(f"wrote {len(result)} {_value(policy)}-policy dialogues to {out}")
 
 
 @app.command()
 @one_line_errors
 def chat(
-    policy: str = typer.Option("rule", help="rule | random (when no --agent is given)"),
-    agent: str = typer.Option(None, help="A trained agent, e.g. dqn (with --reward)."),
-    reward: str = typer.Option(None, help="Its reward, e.g. gan-vae."),
-    seed: int = typer.Option(0, help="Training seed of the agent (or the dialogue's, for rule/random)."),
-    goal_seed: int = typer.Option(None, help="Episode (goal) seed of the dialogue (default: --seed)."),
-    db: Path = DbOpt, vocab: Path = VocabOpt, goal_model: Path = GoalsOpt,
-    goal_split: Path = GoalSplitOpt,
+    policy: Annotated[PolicyName, typer.Option(
+        help="Built-in policy (when no --agent is given).")] = PolicyName.rule,
+    agent: Annotated[Agent | None, typer.Option(help="A trained agent (with --reward).")] = None,
+    reward: Annotated[Reward | None, typer.Option(help="Its reward.")] = None,
+    seed: Annotated[int, typer.Option(
+        help="Training seed of the agent (or the dialogue's, for rule/random).")] = 0,
+    goal_seed: Annotated[int | None, typer.Option(
+        help="Episode (goal) seed of the dialogue (default: --seed).")] = None,
+    world: WorldOpt = None,
+    db: DbOpt = DB_DIR, vocab: VocabOpt = VOCAB, goal_model: GoalsOpt = None,
+    goal_split: GoalSplitOpt = None,
 ) -> None:
     """Show one simulated dialogue act by act, with its goal and final metrics."""
-    import json
-
     from dpwa_cli.agents.system_agent import converse, load, load_rule
 
-    res = _resources(db, vocab, goal_model, goal_split)
+    world_name = _value(world)
+    res = _resources(db, vocab, goal_model, goal_split, world_name)
     episode = seed if goal_seed is None else goal_seed
     if agent or reward:
         if not (agent and reward):
             raise DpwaError("--agent and --reward go together")
-        run_dir = Path("models/policy") / _pair(agent, reward) / f"seed{seed}"
+        pair = _pair(agent, reward)
+        run_dir = Path("models/policy") / pair / f"seed{seed}"
         if not run_dir.exists():
-            raise DpwaError(f"{run_dir}: not trained (run `dvc repro train@{_pair(agent, reward)}`)")
-        system = load(run_dir, db_dir=db, vocab_path=vocab, normalizer=res.normalizer)
-    elif policy == "rule":
-        system = load_rule(db, normalizer=res.normalizer)
-    elif policy == "random":
-        system = None
+            raise DpwaError(f"{run_dir}: not trained (run `dvc repro train@{pair}`)")
+        system = load(run_dir, world=world_name, db_dir=db, vocab_path=vocab,
+                      normalizer=res.normalizer)
+    elif _value(policy) == "rule":
+        system = load_rule(db, world=world_name, normalizer=res.normalizer)
     else:
-        raise DpwaError(f"--policy: expected 'rule' or 'random', got {policy!r}")
+        system = None
     if system is None:
         from dpwa_cli.sim.session import SessionConfig, derive_seed, random_policy, run_episode
 
@@ -210,85 +344,218 @@ def chat(
     console.print(metrics)
 
 
-def _pair(agent: str, reward: str) -> str:
+# --- policies ---------------------------------------------------------------------------------
+
+def _pair(agent: Agent | str, reward: Reward | str) -> str:
     from dpwa_cli.agents.registry import validate_pair
 
-    return validate_pair(agent, reward).name
+    return validate_pair(_value(agent), _value(reward)).name
+
+
+def _project_root() -> Path:
+    """The project root (the directory holding dvc.yaml), from the working directory."""
+    from dpwa_cli.agents.system_agent import find_root
+
+    return find_root(Path.cwd())
+
+
+def dvc_repro(target: str, root: Path) -> str:
+    """``dvc repro --single-item <target>`` in ``root`` (DVC skips it when up to date); its
+    output, or DpwaError with DVC's error line."""
+    cmd = [sys.executable, "-m", "dvc", "repro", "--single-item", target]
+    done = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
+    output = (done.stdout + done.stderr).strip()
+    if done.returncode != 0:
+        lines = [ln.strip() for ln in output.splitlines() if ln.strip()]
+        errors = [ln for ln in lines if ln.startswith("ERROR")] or lines[-1:] or ["no output"]
+        raise DpwaError(f"dvc repro {target} failed: {errors[0]}")
+    return output
+
+
+def _seed_list(p: dict, seeds: str) -> list[int]:
+    from stages.train import seeds_from
+
+    out = seeds_from(p, seeds)
+    if any(s < 0 for s in out):  # seeds_from refuses them too; kept for older stage code
+        raise DpwaError(f"--seeds {seeds!r}: expected non-negative integers")
+    return out
 
 
 @app.command()
 @one_line_errors
 def train(
-    agent: str = typer.Option(..., help="dqn | wdqn | wdqn-keep | ppo | gail | airl | supervised"),
-    reward: str = typer.Option(..., help="human | gan-ae | gan-vae | ... (see the error for pairs)"),
-    seeds: str = typer.Option(None, help="Comma-separated seeds (default: train.seeds)."),
-    frames: int = typer.Option(None, help="Frames per seed (default: train.frames)."),
-    workers: int = typer.Option(None, help="Parallel seeds (default: train.workers)."),
-    params: Path = ParamsOpt,
+    agent: AgentOpt,
+    reward: RewardOpt,
+    seeds: SeedsOpt = None,
+    frames: Annotated[int | None, typer.Option(help="Frames per seed (default: train.frames).")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="Parallel seeds of an ad-hoc run (pipeline runs use train.workers).")] = None,
+    out: Annotated[Path, typer.Option(help="Root of ad-hoc runs.")] = ADHOC_ROOT,
+    params: ParamsOpt = Path("params.yaml"),
 ) -> None:
-    """Train every seed of one agent × reward pair (resumes interrupted seeds)."""
-    from stages import train as stage
+    """Train one agent × reward pair.
 
+    Without --seeds/--frames/--workers: the pipeline's stage, `dvc repro train@<pair>` (skipped
+    when up to date). With any of them: an ad-hoc run into --out/<pair>/seed<k> (resumed if
+    interrupted); no DVC output (models/policy, metrics/train) is touched.
+    """
     pair = _pair(agent, reward)
-    p = params_io.load(params)
-    if frames is not None:
-        params_io.set_dotted(p, "train.frames", frames)
-    summary = stage.run(p, pair, stage.seeds_from(p, seeds) if seeds else None, workers)
-    table = Table("seed", "best success", "at frames", "last success", title=f"trained {pair}")
+    if frames is not None and frames < 1:
+        raise DpwaError(f"--frames {frames}: expected a positive number of frames")
+    if workers is not None and workers < 1:
+        raise DpwaError(f"--workers {workers}: expected at least 1")
+    if seeds is None and frames is None and workers is None:
+        root = _project_root()
+        dvc_repro(f"train@{pair}", root)
+        summary = _read_json(root / "metrics/train" / f"{pair}.json")["seeds"]
+        title = f"trained {pair} (pipeline: models/policy/{pair})"
+    else:
+        from dpwa_cli.agents.executor import run_jobs
+        from dpwa_cli.agents.runs import train_seed
+        from stages import train as stage
+
+        p = params_io.load(params)
+        if frames is not None:
+            params_io.set_dotted(p, "train.frames", frames)
+        seed_list = _seed_list(p, seeds) if seeds is not None else stage.seeds_from(p)
+        jobs = stage.jobs_for(p, pair, seed_list, out_root=out)
+        results = run_jobs(train_seed, jobs, executor="local",
+                           workers=workers or params_io.get(p, "train.workers", kind=int),
+                           label=f"train {pair} (ad hoc)")
+        summary = {str(j.seed): r for j, r in zip(jobs, results, strict=True)}
+        title = f"trained {pair} (ad hoc: {out / pair})"
+    table = Table("seed", "best success", "at frames", "last success", title=title)
     for seed, result in summary.items():
         best, last = result.get("best") or {}, result.get("last") or {}
         table.add_row(seed, _fmt(best.get("success")), str(best.get("frames")),
                       _fmt(last.get("success")))
-    console.print(table)
+    _print_wide(table)
+
+
+def _read_json(path: Path) -> dict:
+    from dpwa_cli import json_files
+
+    data = json_files.read(path, "metrics file")
+    if not isinstance(data, dict):
+        raise DpwaError(f"{path}: expected a JSON object")
+    return data
+
+
+def eval_table(result: dict) -> Table:
+    """Seeds and mean ± std of an evaluation result (metrics/eval/<pair>.json)."""
+    table = Table("seed", *EVAL_KEYS, title=f"{result.get('pair')}: best checkpoints on "
+                  f"{result.get('dialogues')} fresh dialogues (turns = user + system)")
+    for seed, values in (result.get("per_seed") or {}).items():
+        table.add_row(str(seed), *[_fmt(values.get(k)) for k in EVAL_KEYS])
+    mean, std = result.get("mean") or {}, result.get("std") or {}
+    table.add_row("mean ± std", *[_pm(mean.get(k), std.get(k)) for k in EVAL_KEYS],
+                  style="bold")
+    worlds = result.get("worlds") or {}
+    if len(worlds) > 1:
+        for world, values in worlds.items():
+            m, s = values.get("mean") or {}, values.get("std") or {}
+            table.add_row(f"world {world}", *[_pm(m.get(k), s.get(k)) for k in EVAL_KEYS])
+    return table
 
 
 @app.command()
 @one_line_errors
 def evaluate(
-    agent: str = typer.Option(..., help="dqn | wdqn | wdqn-keep | ppo | gail | airl | supervised"),
-    reward: str = typer.Option(..., help="human | gan-ae | gan-vae | ..."),
-    seeds: str = typer.Option(None, help="Comma-separated seeds (default: train.seeds)."),
-    params: Path = ParamsOpt,
+    agent: AgentOpt,
+    reward: RewardOpt,
+    seeds: Annotated[str | None, typer.Option(
+        help="Ad hoc: evaluate only these seeds and print (writes nothing).")] = None,
+    params: ParamsOpt = Path("params.yaml"),
 ) -> None:
-    """Evaluate each seed's best policy on fresh dialogues; print the seeds and mean ± std."""
-    from dpwa_cli import metrics as metrics_io
-    from stages import evaluate as stage
-    from stages.train import seeds_from
-
+    """Each seed's best policy on fresh dialogues: runs `dvc repro evaluate@<pair>` (cached when
+    up to date) and prints metrics/eval/<pair>.json as seeds and mean ± std."""
     pair = _pair(agent, reward)
-    p = params_io.load(params)
-    result = stage.evaluate_pair(p, pair, seeds_from(p, seeds) if seeds else None)
-    metrics_io.write(Path("metrics/eval") / f"{pair}.json", result)
-    keys = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions")
-    table = Table("seed", *keys, title=f"{pair}: best checkpoints on {result['dialogues']} "
-                  "fresh dialogues (turns = user + system)")
-    for seed, values in result["per_seed"].items():
-        table.add_row(seed, *[_fmt(values.get(k)) for k in keys])
-    table.add_row("mean ± std", *[_pm(result["mean"].get(k), result["std"].get(k)) for k in keys],
-                  style="bold")
-    console.print(table)
+    if seeds is not None:
+        from stages import evaluate as stage
+
+        p = params_io.load(params)
+        result = stage.evaluate_pair(p, pair, _seed_list(p, seeds))
+    else:
+        root = _project_root()
+        if not (root / "models/policy" / pair).exists():
+            raise DpwaError(f"models/policy/{pair}: not trained (run `dpwa train --agent "
+                            f"{_value(agent)} --reward {_value(reward)}`)")
+        dvc_repro(f"evaluate@{pair}", root)
+        result = _read_json(root / "metrics/eval" / f"{pair}.json")
+    _print_wide(eval_table(result))
 
 
 @app.command()
 @one_line_errors
-def report(params: Path = ParamsOpt,
-           metrics_dir: Path = typer.Option(Path("metrics"), "--metrics-dir")) -> None:
+def report(params: ParamsOpt = Path("params.yaml"),
+           metrics_dir: Annotated[Path, typer.Option("--metrics-dir")] = Path("metrics")) -> None:
     """Print the main results table (DQN family and baselines, next to the paper's numbers)."""
     from stages.report import main_table
 
     console.print(main_table(metrics_dir=metrics_dir, params_path=params))
 
 
-def _pm(mean, std) -> str:
-    return "—" if mean is None else f"{mean:.3f} ± {std:.3f}"
+# --- reward models ----------------------------------------------------------------------------
+
+def reward_model_path(reward: RewardModelName | str,
+                      models_dir: Path = Path("models/reward")) -> Path:
+    """A learned reward's name (``gan-vae`` = ``gan-vae-full``) or a reward stage name -> the
+    frozen model file of its reward stage."""
+    from stages.train import REWARD_MODELS
+
+    name = _value(reward)
+    valid = {m.value for m in RewardModelName}
+    if name not in valid:
+        raise DpwaError(f"--reward {name!r}: expected one of {', '.join(sorted(valid))}")
+    stage_name = REWARD_MODELS.get(name, name)
+    path = models_dir / stage_name / "model.pt"
+    if not path.exists():
+        raise DpwaError(f"{path}: reward model not built (run `dvc repro reward@{stage_name}`)")
+    return path
+
+
+@reward_app.command("score")
+@one_line_errors
+def reward_score(
+    reward: Annotated[RewardModelName, typer.Option(help="Reward model.")] = RewardModelName.gan_vae,
+    split: Annotated[Split, typer.Option(help="Table to score.")] = Split.val,
+    seed: Annotated[int, typer.Option(help="Seed of the swapped actions and generator.")] = 0,
+    tables_dir: Annotated[Path, typer.Option("--tables", help="Action-labelled tables.")] = Path(
+        "data/vocab"),
+    models_dir: Annotated[Path, typer.Option("--models", help="Reward model root.")] = Path(
+        "models/reward"),
+    as_json: Annotated[bool, typer.Option("--json", help="Print the scores as JSON.")] = False,
+) -> None:
+    """Mean D(s,a) on a split's human pairs, on action-swapped pairs and on generator samples."""
+    from dpwa_cli.reward.data import load_pairs
+    from dpwa_cli.reward.model import RewardModel, score_split
+
+    model = RewardModel.load(reward_model_path(reward, models_dir))
+    states, actions, _ = load_pairs(tables_dir / f"{_value(split)}.parquet")
+    result = score_split(model, states, actions, seed)
+    if as_json:
+        print(json.dumps({"reward": _value(reward), "split": _value(split), **result},
+                         indent=2, sort_keys=True))
+        return
+    table = Table("pairs", "value",
+                  title=f"{_value(reward)} on {_value(split)} ({result['n']} human pairs)")
+    for key in ("mean_d_human", "mean_log_d_human", "mean_d_swapped", "mean_d_generated",
+                "auc_human_vs_swapped"):
+        table.add_row(key, f"{result[key]:.4f}")
+    console.print(table)
+
+
+# --- inspection -------------------------------------------------------------------------------
+
+MAX_TURN_INDEX = 2**31 - 1
 
 
 @inspect_app.command("state")
 @one_line_errors
 def inspect_state(
-    dialogue_id: str,
-    turn: int = typer.Argument(..., help="Index of the system turn in the dialogue log."),
-    tables_dir: Path = typer.Option(Path("data/processed"), "--tables"),
+    dialogue_id: Annotated[str, typer.Argument(help="Dialogue id, e.g. MUL0012.json.")],
+    turn: Annotated[int, typer.Argument(help="Index of the system turn in the dialogue log.")],
+    tables_dir: Annotated[Path, typer.Option("--tables")] = Path("data/processed"),
 ) -> None:
     """Print the named active bits of one state of the preprocessed tables."""
     import pyarrow.compute as pc
@@ -296,6 +563,8 @@ def inspect_state(
     from dpwa_cli.data import tables
     from dpwa_cli.multiwoz.state import describe
 
+    if not 0 <= turn <= MAX_TURN_INDEX:
+        raise DpwaError(f"turn {turn}: expected a turn index in [0, {MAX_TURN_INDEX}]")
     for split in ("train", "val", "test"):
         table = tables.read(tables_dir / f"{split}.parquet")
         mask = pc.and_(pc.equal(table.column("dialogue_id"), dialogue_id),
