@@ -782,7 +782,7 @@ class PaperAgendaUser(AgendaUser):
                 value = self._paper_place(slot)
             if value is not None:
                 self._push(diaact, slot, value)
-            elif rng.random() < 0.5:
+            elif rng.random() < self.config.dontcare_p:
                 self._push(diaact, slot, _PAPER_DONTCARE)
 
     def _paper_place(self, slot: str) -> str | None:
