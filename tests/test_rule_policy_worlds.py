@@ -85,6 +85,17 @@ def test_choice_any_commits_to_one_entity(db, dst):
     assert acts[2] == {"Train-Inform": [["Id", "TR0002"]]}  # the user takes any: no count again
 
 
+def test_a_train_is_not_offered_before_its_day(db, dst):
+    # ConvLab-2's user holds the train day back (like a booking slot) and takes any id offered
+    _, acts = play(dst, RulePolicy(db), {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"]]},
+                   {"Train-Inform": [["Day", "monday"], ["Choice", "any"]]})
+    assert acts[0] == {"Train-Inform": [["Choice", "2"]], "Train-Request": [["Day", "?"]]}
+    assert acts[1] == {"Train-Inform": [["Id", "TR0001"]]}
+    _, acts = play(dst, RulePolicy(db), {"Train-Inform": [["Depart", "cambridge"]]},
+                   {"Train-Inform": [["Dest", "ely"]]})
+    assert acts[1] == {"Train-Inform": [["Choice", "2"], ["Id", "TR0001"]]}  # asked once
+
+
 def test_an_offer_is_never_repeated_identically(db, dst):
     same = {"Restaurant-Inform": [["Food", "italian"]]}
     _, acts = play(dst, RulePolicy(db), same, same, same, same)

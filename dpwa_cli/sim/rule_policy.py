@@ -9,6 +9,8 @@ names it):
 * constraints matching nothing -> ``<Domain>-NoOffer`` listing the constraints;
 * new constraints -> ``<Domain>-Inform`` the number of choices and the entity's name (train: id),
   and, with ``ask_above``, also ``<Domain>-Request`` a missing constraint (once per slot);
+* a train offer while its day is unknown -> the number of choices and ``Train-Request Day``
+  (once): ConvLab-2's user holds the train day back like a booking slot;
 * a *commit* instead -> ``<Domain>-Inform`` the name (train: id) alone, without the number of
   choices: once the user said it takes any of them (``Inform(Choice=any)``, tracked in
   ``state.choice_any``), or when the offer would repeat the domain's previous offer word for
@@ -229,6 +231,14 @@ class RulePolicy:
                     out.add("Booking-Request", s.capitalize(), "?")
             else:
                 out.add("Booking-Book", "Ref", booking_ref(row))
+            return
+        if (domain == "train" and state.belief["train"]["semi"].get("day", "") in NOT_MENTIONED
+                and ("train", "day") not in self._asked):
+            # No train before its day: ConvLab-2's user holds the day back like a booking slot
+            # and would take the id of a train on another day.
+            self._asked.add(("train", "day"))
+            out.add(key, "Choice", str(choice), essential=False)
+            out.add("Train-Request", "Day", "?")
             return
         offer = (row, choice)
         prev = self._offered.get(domain)
