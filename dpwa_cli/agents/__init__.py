@@ -5,8 +5,9 @@ One readable file per algorithm: ``dqn`` (DQN, WDQN, WDQN-keep), ``ppo`` (PPO; G
 (GAIL/AIRL discriminators). Shared pieces: ``buffers`` (replay, human transitions),
 ``evaluation`` (goal seeds, episode stream, evaluation loop), ``checkpoint`` (run files, resume),
 ``networks`` (MLPs). ``registry`` names the paper's agent x reward pairs and runs one seed.
-``system_agent`` (re-exported: ``load``, ``load_rule``, ``SystemAgent``) talks to a trained policy
-at the act level.
+``system_agent`` (re-exported: ``load``, ``load_rule``, ``SystemAgent``) talks to a trained policy,
+the warm start or the rule system at the act level: ``load(path_or_name, root=None, world=None)``
+works from any directory and imports neither gymnasium nor the training modules.
 """
 
 from __future__ import annotations

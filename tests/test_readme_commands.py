@@ -1,0 +1,116 @@
+"""Every `dpwa ...` line in README.md's code blocks parses against the real command line (the
+command exists, its options and choices are accepted), and is run: in a tiny project when it
+needs no trained artifacts (simulation), else as `--help`. New README lines are picked up
+automatically."""
+
+from __future__ import annotations
+
+import json
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from dpwa_cli.cli import app
+
+REPO = Path(__file__).resolve().parents[1]
+README = REPO / "README.md"
+#: commands run for real in the tiny project (they read only the DB, vocabulary and goal model)
+RUNNABLE = {"simulate", "synth"}
+runner = CliRunner()
+
+
+def readme_commands(text: str) -> list[str]:
+    """The `dpwa ...` command lines of the fenced code blocks (``$`` prompts and trailing
+    comments removed, backslash continuations joined)."""
+    lines, in_block, pending = [], False, ""
+    for raw in text.splitlines():
+        if raw.lstrip().startswith("```"):
+            in_block = not in_block
+            continue
+        if not in_block:
+            continue
+        line = pending + raw.strip()
+        pending = ""
+        if line.endswith("\\"):
+            pending = line[:-1] + " "
+            continue
+        line = re.sub(r"^\$\s*", "", line)
+        if line.startswith("dpwa "):
+            lines.append(" ".join(shlex.split(line, comments=True)))
+    return lines
+
+
+COMMANDS = readme_commands(README.read_text())
+
+
+def _resolve(args: list[str]) -> tuple[list[str], object, list[str]]:
+    """(sub-command path, the click command, its own arguments) of a `dpwa` argument list."""
+    command = typer.main.get_command(app)
+    path: list[str] = []
+    ctx = command.make_context("dpwa", list(args), resilient_parsing=True)
+    rest = list(args)
+    while hasattr(command, "resolve_command"):  # a group (typer's own click)
+        name, sub, rest = command.resolve_command(ctx, rest)
+        assert sub is not None, f"dpwa {' '.join(args)}: no command {name!r}"
+        path.append(name)
+        command = sub
+        ctx = command.make_context(name, list(rest), parent=ctx, resilient_parsing=True)
+    return path, command, rest
+
+
+def test_the_readme_has_dpwa_commands() -> None:
+    assert len(COMMANDS) >= 5
+    assert any(c.startswith("dpwa reward score") for c in COMMANDS)
+    assert readme_commands("```bash\n$ dpwa chat --seed 1  # hi\n```\ndpwa no\n") == [
+        "dpwa chat --seed 1"]
+
+
+@pytest.mark.parametrize("line", COMMANDS)
+def test_readme_command_parses_and_has_help(line: str) -> None:
+    args = shlex.split(line)[1:]
+    path, command, rest = _resolve(args)
+    command.make_context(path[-1], list(rest))  # every option and choice is accepted
+    result = runner.invoke(app, [*path, "--help"])
+    assert result.exit_code == 0, result.output
+    assert "Usage:" in result.output
+
+
+@pytest.fixture(scope="module")
+def tiny_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny world of test_session.py as a project: DB, vocabulary, every goal model name."""
+    from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
+    from dpwa_cli.multiwoz.ontology import DOMAINS
+    from dpwa_cli.sim.world import GOAL_MODEL_NAMES
+    from tests.test_session import TABLES, TAXI, tiny_split, tiny_vocab
+
+    root = tmp_path_factory.mktemp("readme")
+    (root / "dvc.yaml").write_text("stages: {}\n")
+    db = root / "data/raw/multiwoz/db"
+    db.mkdir(parents=True)
+    for domain in DOMAINS:
+        data = TAXI if domain == "taxi" else TABLES.get(domain, [])
+        (db / f"{domain}_db.json").write_text(json.dumps(data))
+    (root / "data/vocab").mkdir(parents=True)
+    (root / "data/vocab/actions.json").write_text(json.dumps(tiny_vocab().to_json()))
+    model = estimate_goal_model(tiny_split())
+    for name in GOAL_MODEL_NAMES:
+        save_goal_model(model, root / "data/goals" / f"{name}.json")
+    return root
+
+
+@pytest.mark.parametrize("line", [c for c in COMMANDS if c.split()[1] in RUNNABLE])
+def test_readme_simulation_commands_run(line: str, tiny_project: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tiny_project)
+    monkeypatch.setenv("DPWA_DB_DIR", str(tiny_project / "data/raw/multiwoz/db"))
+    args = shlex.split(line)[1:]
+    if args[0] == "synth":
+        args += ["--out", str(tiny_project / "synth.json.zip")]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    if "--json" in args:
+        metrics = json.loads(result.output)
+        assert 0.0 <= metrics["success"] <= 1.0 and metrics["dialogues"] > 0
