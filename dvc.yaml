@@ -177,8 +177,8 @@ stages:
       outs:
         - models/policy/${key}:
             persist: true
-      metrics:
-        - metrics/train/${key}.json
+        - metrics/train/${key}.json:   # per-seed details: a plain output (see top-level metrics)
+            cache: false
 
   evaluate:
     foreach: ${pairs}
@@ -197,8 +197,9 @@ stages:
         - train.world
         - goals.model
         - evaluate
-      metrics:
-        - metrics/eval/${key}.json
+      outs:
+        - metrics/eval/${key}.json:    # per-seed and per-world details, read by report
+            cache: false
 
   baseline:
     foreach: [rule, random, supervised-warmup]
@@ -217,8 +218,9 @@ stages:
         - train.world
         - goals.model
         - evaluate
-      metrics:
-        - metrics/eval/${item}.json
+      outs:
+        - metrics/eval/${item}.json:
+            cache: false
 
   report:
     cmd: python -m stages.report
@@ -244,8 +246,10 @@ stages:
       - reports/metrics.json:
           cache: false
 
+# `dvc metrics show` / `dvc metrics diff`: the report's headline numbers and the stages' own
+# summaries (data, autoencoders, rewards, warm start). Per-seed files are plain outputs; compare
+# them with `dvc metrics diff metrics/eval/<pair>.json`.
 metrics:
-  - metrics/data.json
   - reports/metrics.json
 
 plots:
