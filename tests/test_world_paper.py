@@ -162,6 +162,16 @@ def test_paper_user_compares_times_with_plain_inequality() -> None:
     assert "Train-Inform" in same and ["People", "2"] in same["Train-Inform"]
 
 
+def test_paper_user_with_time_aware_accepts_an_earlier_arrival() -> None:
+    user = AgendaUser(tiny_db(), AgendaConfig(paper_compat=True, time_aware=True))
+    user.reset(train_goal(arriveBy="10:00"), random.Random(0))
+    for _ in range(3):
+        user.respond(REQMORE)
+    act = user.respond({"Train-Inform": [["Arrive", "09:50"], ["Id", "TR0001"]]})
+    assert user._goals["train"].reqt["trainID"] == "tr0001"
+    assert ["Arrive", "10:00"] not in act.get("Train-Inform", [])
+
+
 def test_paper_user_reads_values_through_the_db_value_list() -> None:
     goal = Goal(["hotel"], {"hotel": _spec({"type": "guesthouse"}, ["phone"])})
     user, _ = paper_user(goal)

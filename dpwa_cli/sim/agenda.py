@@ -626,8 +626,9 @@ class PaperAgendaUser(AgendaUser):
     Differences from :class:`AgendaUser` (REFERENCE-CONVLAB §4.2-4.4):
 
     * offered values are read through :class:`_ValueMatcher` and compared with the goal by
-      plain ``!=`` (times too; a goal ``dontcare`` is contradicted by any value); while a
-      fail_info/fail_book is active only it is checked, not the real info/book;
+      plain ``!=`` (times too unless ``time_aware``, which the paper world turns off; a goal
+      ``dontcare`` is contradicted by any value); while a fail_info/fail_book is active only it
+      is checked, not the real info/book;
     * ``cur_domain`` (where ``Booking-*`` acts go) is the last *goal* domain named by a
       system act; user acts do not move it;
     * any ``*-NoBook`` is a booking refusal for ``cur_domain``; it ends the dialogue whenever
@@ -763,12 +764,20 @@ class PaperAgendaUser(AgendaUser):
                     g.reqt[slot] = f'"{value}"' if value in _NOT_SURE else value
                 continue
             want = g.want_info.get(slot)
-            if want is None or want == value:
+            if want is None or not self._paper_differs(slot, want, value):
                 want = g.want_book.get(slot)
-            if want is not None and want != value:
+            if want is not None and self._paper_differs(slot, want, value):
                 self._push(_INFORM[domain], slot, want)
                 right = False
         return right
+
+    def _paper_differs(self, slot: str, want: str, value: str) -> bool:
+        """The paper's plain ``!=``; with ``time_aware`` (not the paper's) times as dpwa's."""
+        if want == value:
+            return False
+        if self.config.time_aware and (slot == "arriveBy" or slot == "leaveAt"):
+            return _wrong(slot, want, value)
+        return True
 
     def _paper_answer(self, domain: str, slots: list[tuple[str, str]]) -> None:
         g = self._goals[domain]
