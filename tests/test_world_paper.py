@@ -87,6 +87,24 @@ def test_play_episode_is_deterministic_and_capped() -> None:
     assert not m1.complete and m1.capped and m1.system_actions == 20
 
 
+def test_play_seeds_the_global_rngs_per_dialogue() -> None:
+    class Dice:
+        def reset(self) -> None:
+            self.rolls = []
+
+        def respond(self, user_act: dict) -> dict:
+            self.rolls.append(random.random())
+            return {"general-reqmore": [["none", "none"]]}
+
+    a, b = Dice(), Dice()
+    play_episode(a, _police_session(max_turn=6), 3)
+    random.seed(12345)  # whatever the caller did to the global stream before
+    play_episode(b, _police_session(max_turn=6), 3)
+    assert a.rolls == b.rolls and len(set(a.rolls)) == 3
+    play_episode(b, _police_session(max_turn=6), 4)
+    assert a.rolls != b.rolls
+
+
 def test_play_counts_malformed_acts() -> None:
     class Bad:
         def reset(self) -> None:
