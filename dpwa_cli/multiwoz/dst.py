@@ -387,7 +387,7 @@ class RuleDST:
                     if route == _NOTBOOK:
                         state.notbook.add(domain)
                         continue
-                    if is_same_reference(value):
+                    if "ame" in value and is_same_reference(value):  # cheap pre-check
                         same = resolve_same(state, domain, full, value)
                         if same is None:
                             continue  # nothing to refer to: keep what the belief holds
