@@ -423,7 +423,7 @@ def test_paper_rule_system_completes_in_the_paper_world(mirror_dir, monkeypatch)
     assert out["capped"] == 0.0
 
 
-def _lockstep(agent, n: int) -> tuple[int, list]:
+def _lockstep(agent, n: int, db_dir: Path) -> tuple[int, list]:
     """Play ``n`` dialogues of the paper's loop (its goal generator and user, ``agent`` live) and
     let PaperAgendaUser answer every system act too, from the same goal, initial agenda and
     random stream; (dialogues compared, first differences)."""
@@ -436,7 +436,7 @@ def _lockstep(agent, n: int) -> tuple[int, list]:
 
     with contextlib.redirect_stdout(sys.stderr):
         paper = UserPolicyAgendaMultiWoz(max_goal_num=0)
-    db = Database.load(PEER_CL1.parents[1] / "multiwoz" / "db").with_routes(False)
+    db = Database.load(db_dir).with_routes(False)
 
     def low(act: dict) -> dict:
         return {k: [[s, str(v).lower()] for s, v in p] for k, p in act.items()}
@@ -499,7 +499,7 @@ def test_paper_user_matches_the_papers_user_act_for_act(mirror_dir, monkeypatch,
         with _cl1_importable(monkeypatch):
             with contextlib.redirect_stdout(sys.stderr):
                 agent = load_factory(f"cl1_rule_agent:{factory}", PEER_CL1)()
-            n, diffs = _lockstep(agent, 40)
+            n, diffs = _lockstep(agent, 40, mirror_dir / "db")
     finally:
         random.setstate(state)
     assert n == 40 and diffs == []
