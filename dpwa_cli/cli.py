@@ -359,10 +359,11 @@ def _project_root() -> Path:
     return find_root(Path.cwd())
 
 
-def dvc_repro(target: str, root: Path) -> str:
-    """``dvc repro --single-item <target>`` in ``root`` (DVC skips it when up to date); its
-    output, or DpwaError with DVC's error line."""
-    cmd = [sys.executable, "-m", "dvc", "repro", "--single-item", target]
+def dvc_repro(target: str, root: Path, single_item: bool = False) -> str:
+    """``dvc repro <target>`` in ``root`` (DVC skips what is up to date; ``single_item``: this
+    stage only, not its upstream stages); its output, or DpwaError with DVC's error line."""
+    cmd = [sys.executable, "-m", "dvc", "repro", *(["--single-item"] if single_item else []),
+           target]
     done = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
     output = (done.stdout + done.stderr).strip()
     if done.returncode != 0:
@@ -395,8 +396,8 @@ def train(
 ) -> None:
     """Train one agent × reward pair.
 
-    Without --seeds/--frames/--workers: the pipeline's stage, `dvc repro train@<pair>` (skipped
-    when up to date). With any of them: an ad-hoc run into --out/<pair>/seed<k> (resumed if
+    Without --seeds/--frames/--workers: the pipeline's stage, `dvc repro train@<pair>` (with
+    what it needs; skipped when up to date). With any of them: an ad-hoc run into --out/<pair>/seed<k> (resumed if
     interrupted); no DVC output (models/policy, metrics/train) is touched.
     """
     pair = _pair(agent, reward)
@@ -467,8 +468,9 @@ def evaluate(
         help="Ad hoc: evaluate only these seeds and print (writes nothing).")] = None,
     params: ParamsOpt = Path("params.yaml"),
 ) -> None:
-    """Each seed's best policy on fresh dialogues: runs `dvc repro evaluate@<pair>` (cached when
-    up to date) and prints metrics/eval/<pair>.json as seeds and mean ± std."""
+    """Each seed's best policy on fresh dialogues: runs `dvc repro --single-item evaluate@<pair>`
+    (cached when up to date; never trains) and prints metrics/eval/<pair>.json as seeds and
+    mean ± std."""
     pair = _pair(agent, reward)
     if seeds is not None:
         from stages import evaluate as stage
@@ -480,7 +482,7 @@ def evaluate(
         if not (root / "models/policy" / pair).exists():
             raise DpwaError(f"models/policy/{pair}: not trained (run `dpwa train --agent "
                             f"{_value(agent)} --reward {_value(reward)}`)")
-        dvc_repro(f"evaluate@{pair}", root)
+        dvc_repro(f"evaluate@{pair}", root, single_item=True)  # a look-up: never trains
         result = _read_json(root / "metrics/eval" / f"{pair}.json")
     _print_wide(eval_table(result))
 
