@@ -1,5 +1,9 @@
 """Stage `pretrain`: the supervised warm-start policy (behaviour cloning on the human pairs) and the
-GAIL / AIRL discriminators pre-trained against it (paper §5.2: both pre-trained before RL)."""
+GAIL / AIRL discriminators pre-trained against it (paper §5.2: both pre-trained before RL).
+
+The discriminators learn human training pairs vs the warm start's own simulated dialogues and
+stop early on the AUC of held-out pairs (the validation split vs rollouts on other goals);
+``metrics/pretrain.json`` reports D(human), D(policy) and that AUC for each."""
 
 from __future__ import annotations
 
@@ -10,7 +14,7 @@ import numpy as np
 
 from dpwa_cli import metrics, params
 from dpwa_cli.agents import registry
-from dpwa_cli.agents.adversarial import pretrain_discriminator
+from dpwa_cli.agents.adversarial import ROLLOUT_RUN_SEED, pretrain_discriminator, rollouts
 from dpwa_cli.agents.checkpoint import save_discriminator, save_policy
 from dpwa_cli.agents.evaluation import eval_goal_seeds, run_episodes
 from dpwa_cli.agents.networks import greedy_policy
@@ -37,16 +41,26 @@ def run(p: dict, out_dir: Path = Path("models/pretrain"),
     sim = run_episodes(greedy_policy(state_dict), make_env_fn(inputs)(0), eval_goal_seeds(n))
     result = {"policy": {k: v for k, v in fit.items() if not isinstance(v, list | dict)},
               "policy_sim": {k: sim.get(k) for k in ("success", "complete", "turns", "return")}}
+    seed = params.get(p, "base.seed", kind=int)
+    negatives: dict[int, tuple] = {}  # rollout frames -> (train, held-out) warm-start rollouts
     with atomic_path(out_dir) as tmp:  # all three files, or none
         tmp.mkdir()
         save_policy(tmp / "policy.pt", state_dict, "supervised", 0, result["policy_sim"])
         for kind in ("gail", "airl"):
             ppo_config = config_for(p, registry.pair_from_name(f"{kind}-adv"))
-            disc, disc_metrics = pretrain_discriminator(kind, train, state_dict, ppo_config,
-                                                        params.get(p, "base.seed", kind=int))
+            frames = ppo_config.disc_pretrain_frames
+            if frames not in negatives:
+                negatives[frames] = tuple(
+                    rollouts(state_dict, make_env_fn(inputs)(0), frames, run_seed + seed)
+                    for run_seed in ROLLOUT_RUN_SEED)
+            fake, val_fake = negatives[frames]
+            disc, disc_metrics = pretrain_discriminator(kind, train, state_dict, ppo_config, seed,
+                                                        fake=fake, val_human=val,
+                                                        val_fake=val_fake)
             save_discriminator(tmp / f"{kind}.pt", kind, disc, disc_metrics)
-            result[kind] = {k: float(v) for k, v in disc_metrics.items()
-                            if isinstance(v, int | float | np.floating)}
+            result[kind] = {k: (float(v) if isinstance(v, float | np.floating) else v)
+                            for k, v in disc_metrics.items()
+                            if isinstance(v, int | float | str | np.floating)}
     metrics.write(metrics_path, result)
     return result
 

@@ -10,6 +10,16 @@ logit, and both are pre-trainable against the warm-start policy's own actions on
 * AIRL: f(s, a, s') = g(s, a) + γ(1 − done) h(s') − h(s), g: 692 -> 64 -> 1, h: 392 -> 64 -> 1;
   logit = f − log π(a|s) (Fu et al.'s discriminator), reward = f − log π(a|s). This is the
   standard AIRL loss; the reference's disabled code used a WGAN-style loss with weight clipping.
+
+Pre-training (paper §5.2: "negative examples from the pre-trained dialogue agents") uses the
+warm-start policy's own simulated dialogues as negatives (:func:`rollouts`), the distribution D
+meets during RL, with early stopping on the AUC of held-out human vs held-out rollout pairs.
+Against the warm start's actions on *human* states (the earlier scheme) D could not separate
+anything: a behaviour-cloned policy mostly picks the human action there (measured: D 0.498 vs
+0.493). During RL two stabilisers (GAIL literature practice): a discriminator step is skipped
+when D already classifies more than ``disc_gate_accuracy`` of its batch correctly, and rewards
+are clipped to ±``adv_reward_clip``; the number of D steps per batch stays the reference's
+(``disc_updates`` every ``disc_every`` batches).
 """
 
 from __future__ import annotations
@@ -84,12 +94,23 @@ class Adversary:
         self.net = (GailDiscriminator(dims, c.disc_hidden, generator) if kind == "gail"
                     else AirlDiscriminator(dims, c.airl_hidden, c.gamma, generator))
         self.opt = torch.optim.Adam(self.net.parameters(), lr=c.disc_lr, betas=(0.5, 0.999))
+        self.skipped = 0  # gated (skipped) update steps, a diagnostic
 
-    def update(self, real: Transitions, fake: Transitions) -> float:
-        """One logistic-loss step: human transitions -> 1, policy transitions -> 0."""
+    def update(self, real: Transitions, fake: Transitions, gate: bool = True) -> float:
+        """One logistic-loss step: human transitions -> 1, policy transitions -> 0.
+
+        With ``gate`` (during RL) the step is skipped when D already classifies more than
+        ``disc_gate_accuracy`` of this batch correctly: a discriminator far ahead of the policy
+        gives it only saturated, uninformative rewards (the usual GAIL stabiliser)."""
         lr, lf = self.net.logits(real), self.net.logits(fake)
         loss = (F.binary_cross_entropy_with_logits(lr, torch.ones_like(lr))
                 + F.binary_cross_entropy_with_logits(lf, torch.zeros_like(lf)))
+        if gate and self.c.disc_gate_accuracy < 1.0:
+            with torch.no_grad():
+                accuracy = float(torch.cat([lr > 0, lf < 0]).float().mean())
+            if accuracy > self.c.disc_gate_accuracy:
+                self.skipped += 1
+                return float(loss.detach())
         self.opt.zero_grad()
         loss.backward()
         if self.c.disc_grad_clip > 0:
@@ -99,11 +120,15 @@ class Adversary:
 
     @torch.no_grad()
     def reward(self, b: Transitions) -> np.ndarray:
+        """GAIL: log D (or D); AIRL: f − log π. Clipped to ±``adv_reward_clip`` (0: off) so one
+        confident discriminator output cannot dominate a batch's advantages."""
+        clip = self.c.adv_reward_clip
         if self.kind == "airl":
-            return (self.net.f(b) - b.logp).numpy()
-        logits = self.net.logits(b)
-        d = F.logsigmoid(logits) if self.c.gail_reward == "log_d" else torch.sigmoid(logits)
-        return d.numpy()
+            r = self.net.f(b) - b.logp
+        else:
+            logits = self.net.logits(b)
+            r = F.logsigmoid(logits) if self.c.gail_reward == "log_d" else torch.sigmoid(logits)
+        return (r.clamp(-clip, clip) if clip > 0 else r).numpy()
 
     @torch.no_grad()
     def d(self, b: Transitions) -> float:
@@ -153,30 +178,120 @@ def sample_actions(probs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.minimum((cdf < u[:, None]).sum(axis=1), probs.shape[1] - 1).astype(np.int64)
 
 
-def pretrain_discriminator(kind: str, human: HumanData, policy: Mapping[str, torch.Tensor],
-                           config: PPOConfig, seed: int) -> tuple[dict, dict]:
-    """Pre-train a GAIL/AIRL discriminator: human transitions vs the ``policy``'s own actions on
-    human states, ``config.disc_pretrain_steps`` steps of ``config.disc_batch`` each.
+#: run seeds of the warm-start rollouts the discriminators are pre-trained on (train, held out):
+#: far from any training run's seed, so their goals are not the RL runs' goals
+ROLLOUT_RUN_SEED = (7_000_001, 7_000_002)
 
-    Returns (discriminator state_dict for ``ppo.train(discriminator_init=...)``, metrics).
+
+def rollouts(policy: Mapping[str, torch.Tensor], env, frames: int, run_seed: int) -> HumanData:
+    """The ``policy``'s own transitions in the simulator, actions sampled as PPO samples them:
+    whole episodes until at least ``frames`` frames (the negatives the paper pre-trains against,
+    "negative examples from the pre-trained dialogue agents")."""
+    from dpwa_cli.agents.evaluation import EpisodeStream
+    from dpwa_cli.agents.networks import numpy_forward, numpy_weights
+
+    weights = numpy_weights(policy_net(policy, "pretrain policy").state_dict())
+    rng = np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(0x726F6C,)))
+    stream = EpisodeStream(env, run_seed)
+    states, actions, next_states, dones = [], [], [], []
+    while len(states) < frames:
+        obs, done = stream.reset(), False
+        while not done:
+            logits = numpy_forward(weights, obs)
+            probs = np.exp(logits - logits.max())
+            a = int(sample_actions((probs / probs.sum())[None], rng)[0])
+            nxt, _, done, _ = stream.step(a)
+            states.append(obs)
+            actions.append(a)
+            next_states.append(nxt)
+            dones.append(done)
+            obs = nxt
+    return HumanData.from_arrays(np.stack(states), np.asarray(actions, np.int64),
+                                 np.stack(next_states), np.asarray(dones), "warm-start rollouts")
+
+
+def _all(data: HumanData, actor: nn.Module) -> Transitions:
+    return human_batch(data, np.arange(len(data)), actor)
+
+
+@torch.no_grad()
+def separation(adversary: Adversary, human: Transitions, policy: Transitions) -> dict:
+    """Mean D on human and policy transitions, and the AUC of the logits (human = positive)."""
+    from dpwa_cli.reward.gan import roc_auc
+
+    lh, lp = adversary.net.logits(human), adversary.net.logits(policy)
+    return {"d_human": float(torch.sigmoid(lh).mean()), "d_policy": float(torch.sigmoid(lp).mean()),
+            "auc": roc_auc(lh.numpy(), lp.numpy())}
+
+
+def pretrain_discriminator(kind: str, human: HumanData, policy: Mapping[str, torch.Tensor],
+                           config: PPOConfig, seed: int, *, fake: HumanData | None = None,
+                           val_human: HumanData | None = None,
+                           val_fake: HumanData | None = None) -> tuple[dict, dict]:
+    """Pre-train a GAIL/AIRL discriminator: human transitions (label 1) against the ``policy``'s.
+
+    The policy's transitions are ``fake`` (its own rollouts, :func:`rollouts`: what D sees during
+    RL) or, without it, its sampled actions on the human states (an older, much harder task:
+    a behaviour-cloned policy's actions on human states are mostly human actions). At most
+    ``config.disc_pretrain_steps`` steps of ``config.disc_batch`` pairs of each; with held-out
+    ``val_human`` and ``val_fake`` the AUC is measured every ``disc_pretrain_eval_every`` steps,
+    the best-AUC discriminator is kept and training stops after ``disc_pretrain_patience``
+    measurements without a better one.
+
+    Returns (discriminator state_dict for ``ppo.train(discriminator_init=...)``, metrics: steps,
+    final loss, D on human / policy training pairs and, when held out, D and AUC on those).
     """
     configure_torch(config.threads)
     actor = policy_net(policy, "pretrain policy")
     dims = (actor[0].in_features, actor[-1].out_features)
-    human.check_dims(*dims)
+    for data, what in ((human, "human data"), (fake, "policy rollouts"),
+                       (val_human, "held-out human data"), (val_fake, "held-out rollouts")):
+        if data is not None:
+            data.check_dims(*dims, what)
+    held_out = val_human is not None and val_fake is not None
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x646973,)))
     adversary = Adversary(kind, config, dims, torch.Generator().manual_seed(seed))
-    losses = []
-    for _ in range(config.disc_pretrain_steps):
+    val = (_all(val_human, actor), _all(val_fake, actor)) if held_out else None
+
+    def fake_batch(n: int) -> Transitions:
+        if fake is not None:
+            return human_batch(fake, rng.integers(0, len(fake), n), actor)
+        return policy_on_human_states(human, rng.integers(0, len(human), n), actor, rng)
+
+    losses: list[float] = []
+    best, best_state, best_step, stale, step = None, None, 0, 0, 0
+    for step in range(1, config.disc_pretrain_steps + 1):
         real = human_batch(human, rng.integers(0, len(human), config.disc_batch), actor)
-        fake = policy_on_human_states(
-            human, rng.integers(0, len(human), config.disc_batch), actor, rng)
-        losses.append(adversary.update(real, fake))
+        losses.append(adversary.update(real, fake_batch(config.disc_batch), gate=False))
+        if val is not None and (step % config.disc_pretrain_eval_every == 0
+                                or step == config.disc_pretrain_steps):
+            auc = separation(adversary, *val)["auc"]
+            if best is None or auc > best:
+                best, best_step, stale = auc, step, 0
+                best_state = {k: v.detach().clone() for k, v in adversary.net.state_dict().items()}
+            else:
+                stale += 1
+                if stale >= config.disc_pretrain_patience:
+                    break
+    if best_state is not None:
+        adversary.net.load_state_dict(best_state)
     probe = rng.integers(0, len(human), min(len(human), 2048))
+    probe_fake = (human_batch(fake, rng.integers(0, len(fake), min(len(fake), 2048)), actor)
+                  if fake is not None else policy_on_human_states(human, probe, actor, rng))
     metrics = {
-        "steps": config.disc_pretrain_steps,
+        "negatives": "rollouts" if fake is not None else "human_states",
+        "steps": step,
+        "best_step": best_step if held_out else step,
         "final_loss": float(np.mean(losses[-100:])) if losses else None,
         "d_human": adversary.d(human_batch(human, probe, actor)),
-        "d_policy": adversary.d(policy_on_human_states(human, probe, actor, rng)),
+        "d_policy": adversary.d(probe_fake),
     }
+    if val is not None:
+        sep = separation(adversary, *val)
+        metrics.update({"d_human_val": sep["d_human"], "d_policy_val": sep["d_policy"],
+                        "auc_val": sep["auc"], "n_val_human": len(val_human),
+                        "n_val_policy": len(val_fake), "target_auc": config.disc_target_auc,
+                        "target_reached": float(sep["auc"] >= config.disc_target_auc)})
+    if fake is not None:
+        metrics["n_policy"] = len(fake)
     return {k: v.clone() for k, v in adversary.net.state_dict().items()}, metrics

@@ -99,7 +99,13 @@ class PPOConfig:
     disc_updates: int = 10  # discriminator steps ...
     disc_every: int = 4  # ... every this many batches
     disc_grad_clip: float = 3.0
-    disc_pretrain_steps: int = 1000  # adversarial.pretrain_discriminator
+    disc_pretrain_steps: int = 1000  # adversarial.pretrain_discriminator: at most this many
+    disc_pretrain_frames: int = 10_000  # warm-start rollout frames (negatives; as many held out)
+    disc_pretrain_eval_every: int = 50  # steps between held-out AUC measurements
+    disc_pretrain_patience: int = 10  # measurements without a better AUC before stopping
+    disc_target_auc: float = 0.8  # reported: whether pre-training separated the two
+    disc_gate_accuracy: float = 0.9  # RL: skip a D step when it is this accurate (1.0: never)
+    adv_reward_clip: float = 10.0  # gail/airl rewards clipped to ± this (0: off)
     threads: int = 1  # torch intra-op threads
 
     def validate(self) -> None:
@@ -109,11 +115,15 @@ class PPOConfig:
             "clip": 0.0 < self.clip < 1.0,
             "teacher_forcing_every": self.teacher_forcing_every >= 0,
             "critic_warmup_episodes": self.critic_warmup_episodes >= 0,
+            "disc_target_auc": 0.5 <= self.disc_target_auc <= 1.0,
+            "disc_gate_accuracy": 0.5 <= self.disc_gate_accuracy <= 1.0,
+            "adv_reward_clip": self.adv_reward_clip >= 0,
         }
         for name in ("hidden", "batch_frames", "epochs", "minibatch_size", "max_frames",
                      "eval_every", "eval_episodes", "lr_decay_step", "baseline_window",
                      "teacher_forcing_steps", "teacher_forcing_batch", "disc_batch",
-                     "disc_every", "disc_updates", "threads"):
+                     "disc_every", "disc_updates", "threads", "disc_pretrain_frames",
+                     "disc_pretrain_eval_every", "disc_pretrain_patience"):
             checks[name] = getattr(self, name) > 0
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
