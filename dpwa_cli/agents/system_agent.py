@@ -20,7 +20,7 @@ or ``root=``). :func:`converse` plays one dialogue against the agenda user (``dp
 User acts are checked against the ontology (unknown domain, intent or slot: one-line DpwaError
 naming the act; integer values are taken as strings). Pairs the tracker ignores (a slot the
 belief state has no place for, a ``Booking-*`` inform, ...) are listed in ``last_unknown``. This
-module does not import gymnasium.
+module imports neither gymnasium nor (for the rule system) torch.
 """
 
 from __future__ import annotations
@@ -31,7 +31,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dpwa_cli.agents.checkpoint import load_policy
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.actions import ActionDecoder, ActionVocab, load_vocab
 from dpwa_cli.multiwoz.db import Database
@@ -392,6 +391,8 @@ def load(path_or_name: str | Path, root: str | Path | None = None, world: str | 
         ckpt = resolve_checkpoint(Path(path_or_name), which)
     vpath = Path(vocab_path) if vocab_path is not None else project() / DEFAULT_VOCAB
     vocab = _load_vocab(vpath)
+    from dpwa_cli.agents.checkpoint import load_policy  # torch: only for policies
+
     policy, payload = load_policy(ckpt)
     n_in, n_out = _policy_dims(payload["state_dict"])
     if n_out != len(vocab):
