@@ -399,7 +399,7 @@ def simulate(
         raise DpwaError(f"policy: expected 'rule' or 'random', got {policy!r}")
     session = DialogueSession(db, vocab, decoder, goals, config, normalizer=normalizer)
     run_seeds = list(seeds) if seeds is not None else episode_seeds(seed, n)
-    rule = rule_policy(db) if policy == "rule" else None
+    rule = rule_policy(session.db) if policy == "rule" else None  # the world's DB
     episodes = []
     for s in run_seeds:
         act = rule or random_policy(derive_seed(s, "policy"), len(vocab))
