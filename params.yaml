@@ -40,9 +40,11 @@ reward:                     # GAN reward pre-training with the auxiliary generat
   d_steps: 3                # D updates per G update
   tau: 0.8                  # Gumbel-softmax temperature
   history_size: 10000       # generated pairs kept as negatives (random replacement)
-  neg_generated: 0.15       # share of each D batch's negatives from the generator
-  neg_swapped: 0.7          # ... from real states with a different action
-  neg_history: 0.15         # ... from the history buffer
+  neg_generated: 0.5        # share of each D batch's negatives from the generator (the paper's
+                            #   "main source"); the history buffer adds generator pairs too
+  neg_swapped: 0.25         # ... from real states with a different action (an option: the former
+                            #   0.7 was tuned on the human-vs-swapped AUC it is scored by)
+  neg_history: 0.25         # ... from the history buffer (the reference code's 1 in 4)
   g_loss: nonsaturating     # nonsaturating (-E log D(G(z))) | paper (E log(1 - D(G(z))))
   wgan: false
   wgan_clip: 0.03

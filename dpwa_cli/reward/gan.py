@@ -8,6 +8,13 @@ generated pairs. After training D is frozen and used as the reward r = r_Human +
 Choices (documented here, summarised in DESIGN §3):
 - L_D is the paper's BCE: label 1 for a human pair, label 0 for each negative; the negative batch
   has as many rows as the real batch, mixed from the three sources by ``neg_*`` proportions.
+- The mix: the paper names the generator the *main* source of negatives, action-swapped real pairs
+  the second and the history buffer the third (§4.2); the reference code's expected shares are
+  1/4 generator, 1/2 swapped, 1/4 history (REFERENCE §6.2: each of two D steps per round swaps
+  with probability 0.5). The pipeline default is the paper's generator-led 0.5 / 0.25 / 0.25;
+  a larger swapped share (e.g. 0.7) is an option, but it raises exactly the human-vs-swapped AUC
+  the reward is scored by, so the metrics also report the AUC against generator pairs
+  (``auc_val_generated``) and the mix used (``neg_*``).
 - L_G defaults to the non-saturating -E log D(G(z)) (what the reference trains in GAN mode);
   ``g_loss="paper"`` uses the paper's formula L_G = -E[-log(1 - D(G(z)))] = E log(1 - D(G(z))).
 - Straight-through Gumbel-softmax: forward pass an exact one-hot, backward pass the gradient of the
@@ -412,6 +419,8 @@ def _evaluate(tr: _Trainer, val_emb: torch.Tensor, val_act: torch.Tensor,
         "d_swapped_val": float(d_swap.mean()),
         "log_d_real_val": float(np.log(np.clip(d_real, 1e-7, 1 - 1e-7)).mean()),
         "auc_val": roc_auc(d_real, d_swap),
+        # human val pairs vs fresh generator pairs: a score the swapped-share tuning never saw
+        "auc_val_generated": roc_auc(d_real, d_fake),
     }
     for name, mask in groups.items():
         out[f"d_real_val_{name}"] = float(d_real[mask].mean()) if mask.any() else float("nan")
@@ -546,6 +555,9 @@ def train_reward(
         "n_val": len(val),
         "action_repr": config.action_repr,
         "encoder": encoder.kind,
+        "neg_generated": config.neg_generated,
+        "neg_swapped": config.neg_swapped,
+        "neg_history": config.neg_history,
         "g_loss": rows[-1]["g_loss"] if rows else float("nan"),
         "d_loss": rows[-1]["d_loss"] if rows else float("nan"),
     })
