@@ -235,7 +235,10 @@ _PPO = {"hidden": POS, "actor_lr": RATE, "critic_lr": RATE, "lr_decay_step": POS
         "teacher_forcing_every": NONNEG, "teacher_forcing_steps": POS,
         "teacher_forcing_batch": POS, "gail_reward": Choice(("log_d", "d")), "disc_hidden": POS,
         "airl_hidden": POS, "disc_lr": RATE, "disc_batch": POS, "disc_updates": POS,
-        "disc_every": POS, "disc_grad_clip": RATE, "disc_pretrain_steps": POS, "threads": POS}
+        "disc_every": POS, "disc_grad_clip": RATE, "disc_pretrain_steps": POS,
+        "disc_pretrain_frames": POS, "disc_pretrain_eval_every": POS, "disc_pretrain_patience": POS,
+        "disc_target_auc": Num(0.5, 1), "disc_gate_accuracy": Num(0.5, 1),
+        "adv_reward_clip": Num(0), "threads": POS}
 SCHEMA.update({"ppo": _PPO, "gail": _PPO, "airl": _PPO, "supervised": _PPO})
 
 #: keys a user might expect to set that the pipeline sets itself, with where to set them instead

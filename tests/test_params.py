@@ -54,8 +54,9 @@ def test_the_repository_params_are_valid() -> None:
     ("dqn.batch_size", "16", "params.yaml: dqn.batch_size: expected a positive integer, "
                              "got '16' (a string: write it without quotes)"),
     ("evaluate.dialogues", 0, "params.yaml: evaluate.dialogues: expected a positive integer, got 0"),
-    ("reward.neg_generated", 0.35, "params.yaml: reward.neg_*: expected shares summing to 1, got "
-     "neg_generated 0.35 + neg_swapped 0.7 + neg_history 0.15 = 1.2"),
+    ("reward", {"neg_generated": 0.35, "neg_swapped": 0.7, "neg_history": 0.15},
+     "params.yaml: reward.neg_*: expected shares summing to 1, got neg_generated 0.35 + "
+     "neg_swapped 0.7 + neg_history 0.15 = 1.2"),
     ("reward.neg_history", -0.1, "params.yaml: reward.neg_history: expected a probability in "
                                  "[0, 1], got -0.1"),
     ("transfer.domains", ["hotel", "spaceship"], "params.yaml: transfer.domains: unknown goal "
@@ -103,8 +104,9 @@ def test_shares_are_not_renormalised_and_set_together() -> None:
     p = repo_params()
     del p["reward"]["neg_history"]
     assert error_of(p).startswith("params.yaml: reward.neg_history: missing")
-    assert error_of(with_value("reward.neg_swapped", 0.5)).endswith("= 0.8")
-    validate(with_value("reward.neg_history", 0.15))  # exact sums pass (float rounding aside)
+    shares = {"neg_generated": 0.15, "neg_swapped": 0.5, "neg_history": 0.15}
+    assert error_of(with_value("reward", shares)).endswith("= 0.8")
+    validate(with_value("reward", {**shares, "neg_swapped": 0.7}))  # float rounding aside
 
 
 @pytest.mark.parametrize(("key", "value"), [
