@@ -433,3 +433,78 @@ def test_convlab2_user_matches_convlab2s_user_act_for_act(mirror_dir, monkeypatc
     finally:
         random.setstate(state)
     assert n == 40 and diffs == []
+
+
+def _evaluator_lockstep(cc, agent, n: int) -> tuple[int, list]:
+    """Play ``n`` dialogues of ConvLab-2's loop and score each with ConvLab-2's evaluator and
+    with ``Evaluator(rules="convlab2")`` fed the same acts, goal and heard values."""
+    import numpy as np
+    from convlab2.dialog_agent import PipelineAgent
+    from convlab2.evaluator.multiwoz_eval import MultiWozEvaluator
+    from convlab2.policy.rule.multiwoz import RulePolicy
+
+    from dpwa_cli.multiwoz.db import Database
+
+    with contextlib.redirect_stdout(sys.stderr):
+        user = PipelineAgent(None, None, RulePolicy(character="usr"), None, name="user")
+        theirs = MultiWozEvaluator()
+    ours = Evaluator(Database.load(PEER.parent / "multiwoz" / "db"), "convlab2")
+
+    def rounded(x):
+        return None if x is None else round(float(x), 9)
+
+    diffs = []
+    random.seed(20200202)
+    np.random.seed(20200202)
+    seeds = [random.randint(1, 100000) for _ in range(n)]
+    for seed in seeds:
+        random.seed(seed)
+        np.random.seed(seed)
+        agent.reset()
+        user.init_session()
+        live = user.policy.get_goal()
+        theirs.add_goal(live)
+        domains = list(user.policy.policy.goal.domains)
+        ours.reset(Goal(domains, {d: {"info": dict(live[d].get("info", {})),
+                                      "reqt": list(live[d].get("reqt", {})),
+                                      "book": dict(live[d].get("book", {})),
+                                      "fail_info": {}, "fail_book": {}} for d in domains}))
+        ours.reqt_values = lambda d, live=live: {
+            s: None if v == "?" else v for s, v in live[d].get("reqt", {}).items()}
+        sys_list: list = []
+        for turn in range(40):
+            usr = user.response(sys_list)
+            theirs.add_sys_da(sys_list)
+            theirs.add_usr_da(usr)
+            if turn:
+                ours.add_system_act(cc.list_to_dict(sys_list))
+            ours.add_user_act(cc.list_to_dict(usr))
+            over = user.is_terminated()
+            theirs.get_reward()  # it draws random numbers for taxi goals, as in the harness
+            sys_list = cc.dict_to_list(agent.respond(cc.list_to_dict(usr)))
+            if over:
+                break
+        a = (bool(theirs.task_success()), rounded(theirs.book_rate()),
+             tuple(map(rounded, theirs.inform_F1())), theirs.final_goal_analyze() == 1)
+        b = (ours.success(), rounded(ours.book_rate()), tuple(map(rounded, ours.inform_f1())),
+             ours.final_goal())
+        if a != b:
+            diffs.append((seed, a, b))
+    return len(seeds), diffs
+
+
+@pytest.mark.peer
+@pytest.mark.mirror
+@pytest.mark.parametrize("factory", ["rule_agent", "random_agent"])
+def test_convlab2_rules_score_as_convlab2s_evaluator(mirror_dir, monkeypatch, tmp_path,
+                                                     factory) -> None:
+    monkeypatch.chdir(tmp_path)
+    state = random.getstate()
+    try:
+        with _cl2_importable(monkeypatch) as cc:
+            with contextlib.redirect_stdout(sys.stderr):
+                agent = load_factory(f"cl2_rule_agent:{factory}", PEER)()
+            n, diffs = _evaluator_lockstep(cc, agent, 60)
+    finally:
+        random.setstate(state)
+    assert n == 60 and diffs == []
