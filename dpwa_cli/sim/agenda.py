@@ -1133,8 +1133,9 @@ class Convlab2AgendaUser(AgendaUser):
             if intent == "inform" or intent == "recommend":
                 if domain in _INFORM and any(s == "name" for s, _ in slots):
                     self._remove(_INFORM[domain], "choice")
-            if notbook and domain == "booking" and self.cur_domain is not None:
-                if not goals[self.cur_domain].book:
+            if notbook and domain == "booking":
+                g = goals.get(self.cur_domain)
+                if g is not None and not g.book:
                     self._push(_INFORM[self.cur_domain], *_NOTBOOK)
         return False
 
