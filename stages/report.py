@@ -36,7 +36,8 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
 
     ``judges_path`` (default ``<out>/judges.json``, optional): the external judges' results."""
     ctx = context(p, git_rev)
-    monitor_model = params.get(p, "train.monitor_reward", default="gan-vae-full", kind=str)
+    monitor_model = params.get(p, "train.monitor_reward", default="gan-vae-full",
+                               kind=(str, type(None))) or "none"  # null: no monitor, no Fig. 2
     evals = aggregate.load_evals(metrics_dir / "eval")
     reward = aggregate.load_reward_metrics(metrics_dir / "reward")
     data = aggregate.load_json_object(metrics_dir / "data.json")

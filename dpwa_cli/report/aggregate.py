@@ -101,7 +101,8 @@ def read_curve(path: str | Path) -> pd.DataFrame:
     for number, line in enumerate(lines[1:-1], start=2):
         cells = line.split("\t")
         if len(cells) != len(header):
-            raise DpwaError(f"{path}: line {number}: {len(cells)} fields, expected {len(header)} "
+            raise DpwaError(f"{path}: line {number}: {len(cells)} field{'s' * (len(cells) != 1)}, "
+                            f"expected {len(header)} "
                             f"({', '.join(header)}): truncated or malformed row")
         rows.append([_number(c, path, number, col) for c, col in zip(cells, header, strict=True)])
     df = pd.DataFrame(rows, columns=header, dtype="float64")
