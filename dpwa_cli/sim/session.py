@@ -197,6 +197,8 @@ class DialogueSession:
         self.dst = RuleDST(normalizer or ValueNormalizer.from_database(db), db)
         self.user = AgendaUser(db, config.agenda_config())
         self.evaluator = Evaluator(db, world.evaluator if world is not None else "dpwa")
+        # ConvLab-2's final-goal check compares the values the user heard (its own record).
+        self.evaluator.reqt_values = getattr(self.user, "reqt_values", None)
         self.obs = obs if obs is not None else np.zeros(STATE_DIM, dtype=np.uint8)
         # Vocabulary entries some component would not understand decode to the empty act.
         self._entry_ok: tuple[bool, ...] = (

@@ -9,9 +9,9 @@ One engine plays two worlds, each reproducing real code that ``../shared/peer`` 
   or ``Train-Inform`` Refs. Goals come from ``goal_model_convlab1.json``.
 * ``convlab2``: ConvLab-2's. Routes honoured, a time-aware user that answers multi-choice
   offers with ``Inform(Choice=any)``, unwanted booking offers with ``Inform(NotBook=none)`` and
-  sometimes says "the same ..." instead of a value it already gave; its evaluator (which also
-  credits ``<Domain>-OfferBooked`` Refs and checks the final goal). Goals from
-  ``goal_model_convlab2.json``.
+  sometimes says "the same ..." instead of a value it already gave; its evaluator (which credits
+  ``Booking-Book``, ``Train-OfferBooked`` and ``Train-Inform`` Refs and checks the final goal).
+  Goals from ``goal_model_convlab2.json``.
 
 A :class:`World` is a frozen bundle of those switches; components take the switch they need
 (the DB its route rule, the agenda user its :class:`~dpwa_cli.sim.agenda.AgendaConfig`, the
