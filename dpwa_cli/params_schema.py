@@ -267,6 +267,20 @@ def validate(params: Any, where: str = "params.yaml") -> None:
     _cross_checks(params, where)
 
 
+def check(key: str, value: Any, where: str | None = None) -> Any:
+    """Check one dotted ``key``'s ``value`` (a command-line override such as ``--frames``);
+    returns it, or raises DpwaError ``<where>: expected ...`` (``where`` defaults to the key)."""
+    rule: Any = SCHEMA
+    for part in key.split("."):
+        rule = rule.get(part) if isinstance(rule, dict) else None
+    if rule is None or isinstance(rule, dict):
+        raise DpwaError(f"{key}: not a params.yaml setting")
+    problem = rule.check(value)
+    if problem:
+        raise DpwaError(f"{where or key}: {problem}")
+    return value
+
+
 def _walk(node: Mapping, schema: Mapping[str, Any], prefix: str, where: str) -> None:
     for key, value in node.items():
         dotted = f"{prefix}{key}"

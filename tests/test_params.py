@@ -228,3 +228,11 @@ def test_train_seeds_option_refuses_negative_seeds() -> None:
         with pytest.raises(DpwaError, match=r"^--seeds .*: expected distinct non-negative"):
             seeds_from(repo_params(), bad)
     assert seeds_from(repo_params(), "7,2") == [7, 2]
+
+
+def test_check_one_override() -> None:
+    assert params_schema.check("train.frames", 2000, "--frames") == 2000
+    with pytest.raises(DpwaError, match=r"^--frames: expected a positive integer, got -5$"):
+        params_schema.check("train.frames", -5, "--frames")
+    with pytest.raises(DpwaError, match="not a params.yaml setting"):
+        params_schema.check("train.frmaes", 5)
