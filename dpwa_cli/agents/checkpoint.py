@@ -7,6 +7,10 @@
   continues from it and reproduces the uninterrupted run exactly (a finished run's resume.pt
   makes ``train(..., resume=True)`` return the stored summary at once).
 
+Temporaries live outside the directory (:mod:`dpwa_cli.atomic`), and equal payloads give equal
+bytes. The train stage retrains a finished run in a staging directory that replaces it only when
+complete (:func:`dpwa_cli.agents.runs.train_protected`), one trainer per seed.
+
 The ``pretrain`` stage's outputs use the same format: the supervised policy via
 :func:`save_policy` (algorithm ``"supervised"``), discriminators via :func:`save_discriminator`.
 
