@@ -118,7 +118,11 @@ ppo:                        # PPO (ConvLab rule_ppo settings); gail/airl/supervi
   teacher_forcing_every: 0
 gail:
   teacher_forcing_every: 4  # a supervised step on human pairs every 4 PPO batches
+  add_env_reward: true      # r_Human + log D, the form PPO(GAN-VAE) uses, so the two differ only
+                            #   by D trained in the loop; log D alone is always negative and taught
+                            #   the policy to end dialogues in 2-3 turns (0.51 -> 0.12 success)
 airl:
   teacher_forcing_every: 4
+  add_env_reward: true      # r_Human + (f - log pi), as gail
 supervised:
   teacher_forcing_every: 4

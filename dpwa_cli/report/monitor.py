@@ -44,8 +44,11 @@ def monitor_section(correlations: Mapping[str, Mapping], model: str) -> str:
         return (f"## {title}\n\nnot run: no learning curve with a `reward_monitor` column "
                 "(`models/policy/<pair>/seed<k>/curve.tsv`) yet.\n")
     header = ["agent", "pair", "evaluations", "seeds", "Pearson r", "Spearman ρ"]
-    rows = [[display_name(p), f"`{p}`", str(c["evaluations"]), str(c["seeds"]),
-             _r(c["pearson"]), _r(c["spearman"])] for p, c in correlations.items()]
+    from dpwa_cli.report.worlds import row_order
+
+    rows = [[display_name(p), f"`{p}`", str(correlations[p]["evaluations"]),
+             str(correlations[p]["seeds"]), _r(correlations[p]["pearson"]),
+             _r(correlations[p]["spearman"])] for p in row_order(correlations)]
     notes = [f"Over every learning-curve evaluation of every seed (pooled): the mean D of "
              f"`{model}` (`train.monitor_reward`) on the evaluation dialogues against their "
              "success rate. The reward model never saw these policies' dialogues, so a positive "
