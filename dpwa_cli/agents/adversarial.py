@@ -6,7 +6,9 @@ logit, and both are pre-trainable against the warm-start policy's own actions on
 
 * GAIL: logit = MLP(state ⊕ onehot(action)), 692 -> 100 ReLU -> 1 (REFERENCE §6.4 sizes; Adam
   5e-4, β (0.5, 0.999), grad-norm clip 3). Reward log D (default; always negative, so it does not
-  pay the agent for long dialogues) or D (``gail_reward="d"``, the reference's choice).
+  pay the agent for long dialogues) or D (``gail_reward="d"``, the reference's choice). Alone, log
+  D pays the agent for *short* dialogues instead (measured: GAIL ended its dialogues in 2-3 turns
+  within 15k frames), so the pipeline adds r_Human (``add_env_reward``, params ``gail``/``airl``).
 * AIRL: f(s, a, s') = g(s, a) + γ(1 − done) h(s') − h(s), g: 692 -> 64 -> 1, h: 392 -> 64 -> 1;
   logit = f − log π(a|s) (Fu et al.'s discriminator), reward = f − log π(a|s). This is the
   standard AIRL loss; the reference's disabled code used a WGAN-style loss with weight clipping.
