@@ -25,7 +25,8 @@ TINY = json.loads((REPO / "tests/fixtures/convlab/tiny.json").read_text())
 
 def make_params(tmp: Path, **vocab_overrides) -> dict:
     p = yaml.safe_load((REPO / "params.yaml").read_text())
-    p["vocab"].update({"size": len(reference_prefix()) + 2, **vocab_overrides})
+    # the tiny corpus brings no da_slot_cnt.json: count its own training split
+    p["vocab"].update({"size": len(reference_prefix()) + 2, "counts": "train", **vocab_overrides})
     return p
 
 
@@ -149,9 +150,9 @@ def test_mirror_profile_tables(tmp_path: Path, mirror_dir: Path) -> None:
     raw = tmp_path / "raw"
     raw.mkdir()
     (raw / "db").symlink_to(mirror_dir / "db")
-    for name in ("val.json.zip", "test.json.zip"):
+    for name in ("val.json.zip", "test.json.zip", "da_slot_cnt.json"):
         (raw / name).symlink_to(mirror_dir / name)
-    p = make_params(tmp_path, size=300)
+    p = make_params(tmp_path, size=300, counts="da_slot_cnt")  # the paper's vocabulary
     p["data"]["split_map"] = "mirror"
     pre, data = run_stages(tmp_path, raw, p)
     assert pre["train"]["dialogues"] == 999 and pre["val"]["dialogues"] == 1000

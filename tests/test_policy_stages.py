@@ -47,7 +47,7 @@ def built(tmp_path_factory, mirror_dir: Path):
         raw = Path("data/raw/multiwoz")
         raw.mkdir(parents=True)
         (raw / "db").symlink_to(mirror_dir / "db")
-        for name in ("val.json.zip", "test.json.zip", "goal_model_convlab1.json",
+        for name in ("val.json.zip", "test.json.zip", "da_slot_cnt.json", "goal_model_convlab1.json",
                      "goal_model_convlab2.json"):
             (raw / name).symlink_to(mirror_dir / name)
         p = tiny_params()
