@@ -401,10 +401,12 @@ def train(
     interrupted); no DVC output (models/policy, metrics/train) is touched.
     """
     pair = _pair(agent, reward)
-    if frames is not None and frames < 1:
-        raise DpwaError(f"--frames {frames}: expected a positive number of frames")
-    if workers is not None and workers < 1:
-        raise DpwaError(f"--workers {workers}: expected at least 1")
+    from dpwa_cli import params_schema
+
+    if frames is not None:  # the same rule as train.frames in params.yaml
+        params_schema.check("train.frames", frames, f"--frames {frames}")
+    if workers is not None:
+        params_schema.check("train.workers", workers, f"--workers {workers}")
     if seeds is None and frames is None and workers is None:
         root = _project_root()
         dvc_repro(f"train@{pair}", root)
