@@ -60,13 +60,17 @@ def get_judge(name: str) -> Judge:
 def agent_spec(agent: str, root: Path) -> tuple[str, dict[str, str]]:
     """The factory and environment for ``agent``: ``rule``, ``warm-start`` or a trained policy
     directory (``models/policy/<pair>/seed<k>``, relative to ``root``)."""
+    env: dict[str, str] = {}  # the DB and vocabulary of the project at ``root``
+    for var, rel in (("DPWA_DB_DIR", "data/raw/multiwoz/db"), ("DPWA_VOCAB", "data/vocab/actions.json")):
+        if (root / rel).exists():
+            env[var] = str((root / rel).resolve())
     if agent == "rule":
-        return "dpwa_cli.agents.peer_agents:rule_{world}", {}
+        return "dpwa_cli.agents.peer_agents:rule_{world}", env
     path = root / "models/pretrain/policy.pt" if agent == "warm-start" else root / agent
     if not path.exists():
         raise DpwaError(f"{path}: no such trained policy (expected rule, warm-start or "
                         "models/policy/<pair>/seed<k>)")
-    return "dpwa_cli.agents.peer_agents:policy", {"DPWA_POLICY_DIR": str(path.resolve())}
+    return "dpwa_cli.agents.peer_agents:policy", {**env, "DPWA_POLICY_DIR": str(path.resolve())}
 
 
 def run_judge(judge_name: str, agent: str, *, root: Path = REPO_ROOT, dialogues: int = 500,
