@@ -439,3 +439,19 @@ def test_stage_reads_judges_and_reports_claims_and_monitor_correlation(tmp_path)
 
     assert corr["dqn-human"][4] == f"{pearson(d, s):.3f}"
     assert "transfer-dqn-gan-vae-nohotel" not in corr  # its curve has no monitor column
+
+
+def test_pretrain_table():
+    pretrain = {"policy": {"val_accuracy": 0.2223}, "policy_sim": {"success": 0.4},
+                "gail": {"negatives": "rollouts", "steps": 1000, "best_step": 900,
+                         "d_human": 0.749, "d_policy": 0.218, "d_human_val": 0.733,
+                         "d_policy_val": 0.227, "auc_val": 0.9052, "target_auc": 0.8},
+                "airl": {"steps": 1000, "d_human": 0.462, "d_policy": 0.515}}  # former scheme
+    md = tables.pretrain_table(pretrain, CTX)
+    assert "val accuracy 0.222, simulated success 0.400" in md
+    rows = table_rows(md, "Warm start")
+    assert rows["gail"][1:] == ["rollouts", "1000 (900)", "0.749", "0.218", "0.733", "0.227",
+                                "0.905", "0.800"]
+    assert rows["airl"][1:4] == ["human_states", "1000 (n/a)", "0.462"]
+    assert rows["airl"][5:] == ["n/a"] * 4
+    assert "not run" in tables.pretrain_table(None, CTX)

@@ -16,11 +16,13 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
                      curve_pairs: Sequence[str], ctx: ReportContext,
                      judges: Mapping[str, Mapping] | None = None,
                      correlations: Mapping[str, Mapping] | None = None,
-                     monitor_model: str = "gan-vae-full") -> str:
+                     monitor_model: str = "gan-vae-full",
+                     pretrain: Mapping[str, Any] | None = None) -> str:
     """The whole report. Our columns hold only pipeline outputs; "paper" columns quote the paper.
 
     ``judges``: ``reports/judges.json`` (optional); ``correlations``: the reward monitor's
-    correlation with success per pair (:func:`monitor.monitor_correlations`)."""
+    correlation with success per pair (:func:`monitor.monitor_correlations`); ``pretrain``:
+    ``metrics/pretrain.json``."""
     head = [
         "# Results",
         "",
@@ -38,6 +40,7 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
                 tables.other_table(evals, ctx), worlds.worlds_table(evals, judges or {}),
                 claims.claims_section(evals, tables.NAMES), tables.reward_table(reward, ctx),
                 monitor.monitor_section(correlations or {}, monitor_model),
+                tables.pretrain_table(pretrain, ctx),
                 tables.data_table(data, ctx), _figures_section(figures, curve_pairs)]
     return "\n".join(head) + "\n" + "\n".join(s for s in sections if s)
 

@@ -309,6 +309,37 @@ def reward_table(reward: Mapping[str, Mapping], ctx: ReportContext) -> str:
     return f"## {title}\n\n{line}\n\n{body}\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
 
 
+def pretrain_table(pretrain: Mapping[str, Any] | None, ctx: ReportContext) -> str:
+    """The warm start and the GAIL/AIRL discriminators' pre-training (``metrics/pretrain.json``)."""
+    title = "Warm start and discriminator pre-training"
+    if pretrain is None:
+        return f"## {title}\n\n{NOT_RUN}: `metrics/pretrain.json` does not exist yet.\n"
+    sim = pretrain.get("policy_sim") if isinstance(pretrain.get("policy_sim"), Mapping) else {}
+    fit = pretrain.get("policy") if isinstance(pretrain.get("policy"), Mapping) else {}
+    line = (f"*warm start (behaviour cloning): val accuracy {number(fit.get('val_accuracy'))}, "
+            f"simulated success {number(sim.get('success'))} (paper ≈ 0.33) · profile: "
+            f"{ctx.profile} · git revision: {ctx.git_rev}*")
+    header = ["discriminator", "negatives", "steps (best)", "D human (train)", "D policy (train)",
+              "D human (held out)", "D policy (held out)", "AUC (held out)", "target AUC"]
+    rows = []
+    for kind in ("gail", "airl"):
+        m = pretrain.get(kind)
+        if not isinstance(m, Mapping):
+            continue
+        steps = f"{number(m.get('steps'), 0)} ({number(m.get('best_step'), 0)})"
+        rows.append([f"`{kind}`", str(m.get("negatives", "human_states")), steps,
+                     number(m.get("d_human")), number(m.get("d_policy")),
+                     number(m.get("d_human_val")), number(m.get("d_policy_val")),
+                     number(m.get("auc_val")), number(m.get("target_auc"))])
+    notes = ["Human pairs (label 1) against the warm start's pairs (label 0): `rollouts` = its own "
+             "simulated dialogues (what the discriminator meets during RL), `human_states` = its "
+             "actions on the human states (the former scheme, which cannot separate a "
+             "behaviour-cloned policy from the humans it copies). Held out: the validation split "
+             "against rollouts on other goals; training keeps the best held-out AUC."]
+    body = markdown_table(header, rows)
+    return f"## {title}\n\n{line}\n\n{body}\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
+
+
 _DATA_COLUMNS = (("dialogues", "dialogues", 0), ("system_turns", "system turns", 0),
                  ("rows", "rows", 0), ("empty_system_acts", "empty system acts", 0),
                  ("dst_joint_accuracy", "DST joint acc.", 3),
