@@ -78,35 +78,44 @@ def run_judge(judge_name: str, agent: str, *, root: Path = REPO_ROOT, dialogues:
               timeout: float = 1800.0) -> dict:
     """Play ``agent`` (see :func:`agent_spec`) under one judge; its metrics as a dict."""
     judge = get_judge(judge_name)
+    spec, env_extra = agent_spec(agent, Path(root))
+    result = run_harness(judge_name, spec.format(world=judge.world), REPO_ROOT,
+                         {**env_extra, "DPWA_WORLD": judge.world, "PYTHONPATH": str(REPO_ROOT)},
+                         dialogues=dialogues, seed=seed, peer_dir=peer_dir, timeout=timeout)
+    return {"judge": judge_name, "agent": agent, "world": judge.world, **result}
+
+
+def run_harness(judge_name: str, spec: str, agent_path: Path, env_extra: dict[str, str], *,
+                dialogues: int = 500, seed: int = 20200202, peer_dir: Path = DEFAULT_PEER,
+                timeout: float = 1800.0) -> dict:
+    """Run one judge's harness on the factory ``spec`` (``MODULE:FACTORY`` on ``agent_path``);
+    the :data:`KEPT` metrics of its JSON result."""
+    judge = get_judge(judge_name)
     script = Path(peer_dir) / judge.script
     if not script.exists():
         raise DpwaError(f"{script}: judge harness not found (expected ../shared/peer)")
     if dialogues < 1:
         raise DpwaError(f"--dialogues: expected a positive count, got {dialogues}")
-    spec, env_extra = agent_spec(agent, Path(root))
-    spec = spec.format(world=judge.world)
-    env = {**os.environ, **env_extra, "DPWA_WORLD": judge.world,
-           "PYTHONPATH": str(REPO_ROOT)}
     cmd = [sys.executable, str(script), judge.tree_flag, str(Path(peer_dir) / judge.tree),
-           "--agent", spec, "--agent-path", str(REPO_ROOT), "--dialogues", str(dialogues),
+           "--agent", spec, "--agent-path", str(agent_path), "--dialogues", str(dialogues),
            "--seed", str(seed), "--json"]
     with tempfile.TemporaryDirectory(prefix="dpwa-judge-") as scratch:
         try:
-            done = subprocess.run(cmd, cwd=scratch, env=env, capture_output=True, text=True,
-                                  timeout=timeout)
+            done = subprocess.run(cmd, cwd=scratch, env={**os.environ, **env_extra},
+                                  capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             raise DpwaError(f"judge {judge_name}: no result within {timeout:.0f} s") from None
     if done.returncode != 0:
         tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
-        raise DpwaError(f"judge {judge_name} on {agent}: harness failed: {tail}")
+        raise DpwaError(f"judge {judge_name} on {spec}: harness failed: {tail}")
     for line in reversed(done.stdout.strip().splitlines()):
         if line.startswith("{"):
             result = json.loads(line)
             kept = {k: result.get(k) for k in KEPT}
             if kept["sys_turns"] is None:  # ConvLab-2's harness calls it avg_turns
                 kept["sys_turns"] = result.get("avg_turns")
-            return {"judge": judge_name, "agent": agent, "world": judge.world, **kept}
-    raise DpwaError(f"judge {judge_name} on {agent}: no JSON result in the harness output")
+            return kept
+    raise DpwaError(f"judge {judge_name} on {spec}: no JSON result in the harness output")
 
 
 def merge_results(path: Path, results: list[dict]) -> dict:
