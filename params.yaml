@@ -121,8 +121,10 @@ gail:
   add_env_reward: true      # r_Human + log D, the form PPO(GAN-VAE) uses, so the two differ only
                             #   by D trained in the loop; log D alone is always negative and taught
                             #   the policy to end dialogues in 2-3 turns (0.51 -> 0.12 success)
+  disc_pretrain_steps: 3000 # at most; early stop on the held-out AUC (human vs warm-start rollouts)
 airl:
   teacher_forcing_every: 4
   add_env_reward: true      # r_Human + (f - log pi), as gail
+  disc_pretrain_steps: 3000
 supervised:
   teacher_forcing_every: 4
