@@ -53,7 +53,6 @@ stages:
       - train.world
     outs:
       - data/processed
-    metrics:
       - metrics/preprocess.json
 
   vocab:
@@ -69,7 +68,6 @@ stages:
       - vocab.counts
     outs:
       - data/vocab
-    metrics:
       - metrics/data.json
 
   goals:
@@ -100,7 +98,6 @@ stages:
         - autoencoder
       outs:
         - models/autoencoder/${item}.pt
-      metrics:
         - metrics/autoencoder/${item}.json
 
   reward:
@@ -125,7 +122,6 @@ stages:
         - models/reward/${key}/model.pt
         - models/reward/${key}/checkpoint.pt:
             persist: true
-      metrics:
         - metrics/reward/${key}.json
       plots:
         - plots/reward/${key}.tsv:
@@ -150,7 +146,6 @@ stages:
       - airl
     outs:
       - models/pretrain
-    metrics:
       - metrics/pretrain.json
 
   train:
@@ -230,6 +225,7 @@ stages:
       - metrics/eval            # all evaluate@* and baseline@* outputs
       - metrics/reward
       - metrics/data.json
+      - metrics/pretrain.json
       - models/policy           # the learning curves of every train@* stage
     params:
       - base.profile
@@ -242,15 +238,17 @@ stages:
           cache: false
       - reports/curves:
           cache: false
+      - reports/metrics.json:   # every summary number of the report (plain output)
+          cache: false
     metrics:
-      - reports/metrics.json:
+      - reports/metrics:        # headline numbers: a small file per pair and reward model
           cache: false
 
-# `dvc metrics show` / `dvc metrics diff`: the report's headline numbers and the stages' own
-# summaries (data, autoencoders, rewards, warm start). Per-seed files are plain outputs; compare
-# them with `dvc metrics diff metrics/eval/<pair>.json`.
+# `dvc metrics show` / `dvc metrics diff`: the report's headline numbers (a file per pair and
+# reward model). Stage summaries and per-seed files are plain outputs; name them to compare
+# them, e.g. `dvc metrics diff metrics/reward/gan-vae-full.json`.
 metrics:
-  - reports/metrics.json
+  - reports/metrics
 
 plots:
   - DQN family success (Fig. 1):

@@ -32,7 +32,8 @@ def context(p: dict, git_rev: str) -> tables.ReportContext:
 
 def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
         judges_path: Path | None = None) -> dict:
-    """Read every input first, then write results.md, figures/, curves/ and metrics.json.
+    """Read every input first, then write results.md, figures/, curves/, metrics.json (every
+    summary number) and metrics/ (the headline numbers, one small file per pair and reward).
 
     ``judges_path`` (default ``<out>/judges.json``, optional): the external judges' results."""
     ctx = context(p, git_rev)
@@ -59,6 +60,10 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
                                         correlations, monitor_model, pretrain))
     summary = results.summary_metrics(evals, reward, data)
     metrics.write(out / "metrics.json", summary)
+    with atomic_path(out / "metrics") as tmp:
+        tmp.mkdir()
+        for name, row in results.headline_files(evals, reward).items():
+            metrics.write(tmp / f"{name}.json", row)
     return summary
 
 

@@ -455,3 +455,20 @@ def test_pretrain_table():
     assert rows["airl"][1:4] == ["human_states", "1000 (n/a)", "0.462"]
     assert rows["airl"][5:] == ["n/a"] * 4
     assert "not run" in tables.pretrain_table(None, CTX)
+
+
+def test_headline_files_are_small_and_per_world() -> None:
+    """reports/metrics/: one narrow file per pair (success per world) and per reward model."""
+    from dpwa_cli.report.results import headline_files
+
+    evals = {"dqn-human": {"mean": {"success": 0.5, "turns": 12.0},
+                           "worlds": {"paper": {"mean": {"success": 0.5}},
+                                      "convlab2": {"mean": {"success": 0.4}}}},
+             "rule": {"mean": {"success": 1.0, "turns": 9.0}}}
+    reward = {"gan-vae-full": {"auc_val": 0.9, "auc_val_generated": 0.8, "d_real_val": 0.7,
+                               "g_loss": 1.0}}
+    files = headline_files(evals, reward)
+    assert files["dqn-human"] == {"success": 0.5, "turns": 12.0, "success_convlab2": 0.4,
+                                  "success_paper": 0.5}
+    assert files["rule"] == {"success": 1.0, "turns": 9.0}  # an old file without worlds
+    assert files["reward-gan-vae-full"] == {"auc": 0.9, "auc_generated": 0.8, "d_human": 0.7}

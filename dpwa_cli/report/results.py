@@ -97,5 +97,30 @@ def summary_metrics(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping],
     return out
 
 
+def headline_files(evals: Mapping[str, Mapping],
+                   reward: Mapping[str, Mapping]) -> dict[str, dict[str, Any]]:
+    """``reports/metrics/<name>.json`` contents: one small file per pair (success, turns, and
+    success in each evaluation world) and per reward model (AUCs, D on human pairs), so that
+    ``dvc metrics show`` is a narrow table with a row per file."""
+    out: dict[str, dict[str, Any]] = {}
+    for pair, entry in sorted(evals.items()):
+        row = {k: v for k in ("success", "turns") if (v := value(entry, k)) is not None}
+        worlds = entry.get("worlds") if isinstance(entry.get("worlds"), Mapping) else {}
+        for world, w in sorted(worlds.items()):
+            mean = w.get("mean") if isinstance(w, Mapping) else None
+            v = mean.get("success") if isinstance(mean, Mapping) else None
+            if _is_number(v):
+                row[f"success_{world}"] = v
+        if row:
+            out[pair] = row
+    for name, m in sorted(reward.items()):
+        row = {key: m[src] for key, src in (("auc", "auc_val"), ("auc_generated", "auc_val_generated"),
+                                            ("d_human", "d_real_val"))
+               if _is_number(m.get(src))}
+        if row:
+            out[f"reward-{name}"] = row
+    return out
+
+
 def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and v == v
