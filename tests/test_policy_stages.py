@@ -30,7 +30,10 @@ def tiny_params() -> dict:
     p["pretrain"]["policy"]["epochs"] = 2
     p["train"].update(seeds=2, frames=400, eval_every=200, eval_episodes=4, workers=2)
     p["dqn"].update(train_iterations=10)
-    p["ppo"].update(batch_frames=100, critic_warmup_episodes=2, disc_pretrain_steps=20)
+    p["ppo"].update(batch_frames=100, critic_warmup_episodes=2, disc_pretrain_steps=20,
+                    disc_pretrain_frames=200)
+    for group in ("gail", "airl"):
+        p[group].update(disc_pretrain_steps=20)
     p["evaluate"]["dialogues"] = 8
     return p
 
