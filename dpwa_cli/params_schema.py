@@ -198,7 +198,6 @@ SCHEMA: dict[str, Any] = {
     "vocab": {"size": POS, "recipe": Choice(("reference", "frequency")),
               "counts": Choice(("train", "da_slot_cnt"))},
     "goals": {"model": Choice(("world", *GOAL_MODEL_NAMES))},
-    "sim": {"world": Choice(WORLD_NAMES)},
     "autoencoder": {"hidden": POS, "latent": POS, "lr": RATE, "epochs": POS, "batch_size": POS,
                     "l2": Num(0)},
     "reward": {"noise_dim": POS, "gen_hidden": POS, "gen_action_hidden": POS,

@@ -82,7 +82,7 @@ def test_issue_probes_are_one_named_line(key: str, value, message: str) -> None:
     ("train.seeds", [], "train.seeds"), ("train.monitor_reward", "gan-x", "train.monitor_reward"),
     ("transfer.domains", [], "transfer.domains"), ("transfer.domains", ["Hotel"],
                                                    "transfer.domains"),
-    ("sim.world", "convlab3", "sim.world"), ("train.world", "real", "train.world"),
+    ("train.world", "real", "train.world"),
     ("goals.model", "multiwoz", "goals.model"), ("evaluate.worlds", ["paper", "x"],
                                                  "evaluate.worlds"),
     ("data.split_map", "nowhere", "data.split_map"),
@@ -113,7 +113,7 @@ def test_shares_are_not_renormalised_and_set_together() -> None:
     ("dqn.lr", "1e-3"),  # YAML 1.1 reads an exponent without a dot as a string
     ("dqn.lr", 1), ("dqn.epsilon_frames", None), ("train.seeds", [3, 1]),
     ("train.monitor_reward", None), ("evaluate.worlds", ["paper", "convlab2"]),
-    ("goals.model", "world"), ("sim.world", "convlab2"), ("train.world", "paper"),
+    ("goals.model", "world"), ("train.world", "convlab2"), ("train.world", "paper"),
     ("reward.report_domains", []), ("data.split_map", "mirror"),
 ])
 def test_good_values_pass(key: str, value) -> None:
