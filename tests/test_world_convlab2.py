@@ -399,7 +399,7 @@ def _lockstep(cc, agent, n: int) -> tuple[int, list]:
         ours._rng = random
         usr, after = predict({})
         ours._turn, ours._push_num, ours.done, ours.cur_domain = 2, 0, False, None
-        ours._cl2_next_incomplete()
+        ours._next_incomplete()
         ours._finish_turn()
         mine = ours._pop()
         agent.reset()

@@ -465,7 +465,7 @@ def _lockstep(agent, n: int, db_dir: Path) -> tuple[int, list]:
         after = random.getstate()
         random.setstate(before)
         ours._turn, ours._push_num, ours.done = 2, 0, False
-        ours._paper_next_incomplete()
+        ours._next_incomplete()
         ours._finish_turn()
         mine = ours._pop()
         agent.reset()

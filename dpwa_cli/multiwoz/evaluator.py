@@ -163,8 +163,9 @@ class Evaluator:
 
     # --- scores ---------------------------------------------------------------------------------
 
-    def _inform_counts(self) -> tuple[int, int, int]:
-        tp = fn = fp = 0
+    def _reqt_counts(self) -> tuple[int, int]:
+        """(requested slots informed, requested slots not informed) over the goal domains."""
+        tp = fn = 0
         spec = self.goal.spec
         for d in self.goal.domains:
             informed = self.informed.get(d, ())
@@ -173,6 +174,12 @@ class Evaluator:
                     tp += 1
                 else:
                     fn += 1
+        return tp, fn
+
+    def _inform_counts(self) -> tuple[int, int, int]:
+        tp, fn = self._reqt_counts()
+        fp = 0
+        spec = self.goal.spec
         for d, slots in self.informed.items():
             g = spec.get(d)
             reqt = g["reqt"] if g else ()
@@ -282,7 +289,7 @@ class Evaluator:
             da_domain, _, intent = key.partition("-")
             domain = da_domain.lower()
             intent = intent.lower()
-            mapping = _CL2_MAPPING.get(domain)
+            mapping = _CONVLAB_MAPPING.get(domain)
             inform = mapping is not None and intent in _CL2_INFORM
             for slot, value in pairs or (("none", "none"),):
                 if mapping is not None:
@@ -311,22 +318,15 @@ class Evaluator:
                     self._cl2_bad += 1
 
     def _cl2_counts(self) -> tuple[int, int, int]:
-        tp = fn = 0
+        tp, fn = self._reqt_counts()
         fp = self._cl2_bad
         spec = self.goal.spec
         domains = self.goal.domains
-        for d in domains:
-            informed = self.informed.get(d, ())
-            for s in dict.fromkeys(spec[d]["reqt"]):
-                if s in informed:
-                    tp += 1
-                else:
-                    fn += 1
         for d, slots in self.informed.items():
             g = spec[d] if d in domains else None
             reqt = g["reqt"] if g else ()
             info = g["info"] if g else {}
-            for s in slots & _CL2_FP_SLOTS[d]:
+            for s in slots & _CONVLAB_FP_SLOTS[d]:
                 if s not in reqt and s not in info:
                     fp += 1
         return tp, fn, fp
@@ -344,6 +344,12 @@ class Evaluator:
     def _cl2_book_scores(self) -> list[float]:
         """Per goal domain with a booking, the share of its info constraints (bar departure/
         destination; name counts) the booked row meets: times parsed, others exact after strip."""
+        return self._convlab_book_scores(_CL2_UNSCORED)
+
+    def _convlab_book_scores(self, unscored: frozenset[str]) -> list[float]:
+        """The ConvLab evaluators' book scores: per goal domain with a booking and info, 0.0
+        unbooked (a booked taxi 1.0), else the share of its info constraints bar ``unscored``
+        that the booked row meets (times parsed, others exact after strip)."""
         out = []
         for d in self.goal.domains:
             g = self.goal.spec[d]
@@ -354,16 +360,18 @@ class Evaluator:
             if row is None:
                 out.append(0.0)
                 continue
+            if d == "taxi":
+                out.append(1.0)
+                continue
             entity = self.db.record(d, row)
-            total = len(info)
-            match = 0
+            total = match = 0
             for k, v in info.items():
-                if k == "departure" or k == "destination":
-                    total -= 1
+                if k in unscored:
                     continue
+                total += 1
                 e = entity.get(k)
                 if k == "leaveAt" or k == "arriveBy":
-                    want, got = _cl2_time(v), _cl2_time(e)
+                    want, got = _convlab_time(v), _convlab_time(e)
                     if want is None or got is None or (
                             want <= got if k == "leaveAt" else want >= got):
                         match += 1
@@ -423,13 +431,16 @@ class Evaluator:
                 or any(_cl2_soft_ok(rec, soft, exact_only=False) for rec in records))
 
     def _cl2_success(self) -> bool:
+        return self._convlab_scores_ok() and self.final_goal()
+
+    def _convlab_scores_ok(self) -> bool:
+        """The ConvLab evaluators' success test of book rate and recall: both 1, one of them
+        (not both) may be undefined."""
         book = self.book_rate()
-        recall = self._cl2_inform_f1()[1]
+        recall = self.inform_f1()[1]
         if book is None:
-            ok = recall == 1
-        else:
-            ok = book == 1 and (recall is None or recall == 1)
-        return ok and self.final_goal()
+            return recall == 1
+        return book == 1 and (recall is None or recall == 1)
 
     # --- the paper's rules (rules="paper") -------------------------------------------------------
 
@@ -439,7 +450,7 @@ class Evaluator:
             return
         for key in act:
             domain = key.partition("-")[0].lower()
-            if domain in _PAPER_MAPPING:
+            if domain in _CONVLAB_MAPPING:
                 self.cur_domain = domain
 
     def _paper_system_act(self, act: Mapping[str, list]) -> None:
@@ -447,7 +458,7 @@ class Evaluator:
         self._heard_opening = True
         for key, pairs in act.items():
             domain, _, intent = key.lower().partition("-")
-            mapping = _PAPER_MAPPING.get(domain)
+            mapping = _CONVLAB_MAPPING.get(domain)
             if mapping is not None:
                 self.cur_domain = domain
             inform = mapping is not None and intent in _PAPER_INFORM
@@ -455,9 +466,9 @@ class Evaluator:
                 slot = slot.lower()
                 if slot == "ref":
                     if domain == "booking" and intent == "book":
-                        self._paper_book(self.cur_domain, value)
+                        self._book(self.cur_domain, value)
                     elif domain == "train" and intent in ("offerbook", "inform"):
-                        self._paper_book("train", value)
+                        self._book("train", value)
                 elif domain == "taxi" and intent == "inform" and slot == "car":
                     self.booked.setdefault("taxi", 0)
                 if inform:
@@ -468,60 +479,20 @@ class Evaluator:
                             informed = self.informed[domain] = set()
                         informed.add(full)
 
-    def _paper_book(self, domain: str | None, ref: str) -> None:
-        if (domain in _BOOKABLE and domain not in self.booked and len(ref) == 8
-                and ref.isascii() and ref.isdigit() and int(ref) < self.db.size(domain)):
-            self.booked[domain] = int(ref)
-
     def _paper_book_scores(self) -> list[float]:
         """Per scored domain, the share of info constraints (bar name/departure/destination) the
         booked row meets with the paper's tests (times parsed, others exact after strip)."""
-        out = []
-        for d in self.goal.domains:
-            g = self.goal.spec[d]
-            info = g["info"]
-            if not g["book"] or not info:
-                continue
-            row = self.booked.get(d)
-            if row is None:
-                out.append(0.0)
-                continue
-            if d == "taxi":
-                out.append(1.0)
-                continue
-            entity = self.db.record(d, row)
-            total = match = 0
-            for k, v in info.items():
-                if k in _PAPER_UNSCORED:
-                    continue
-                total += 1
-                e = entity.get(k)
-                if k == "leaveAt" or k == "arriveBy":
-                    want, got = _paper_time(v), _paper_time(e)
-                    if want is None or got is None or (
-                            want <= got if k == "leaveAt" else want >= got):
-                        match += 1
-                elif isinstance(e, str) and v.strip() == e.strip():
-                    match += 1
-            if total:
-                out.append(match / total)
-        return out
+        return self._convlab_book_scores(_PAPER_UNSCORED)
 
     def _paper_counts(self) -> tuple[int, int, int]:
-        tp = fn = fp = 0
+        tp, fn = self._reqt_counts()
+        fp = 0
         spec = self.goal.spec
-        for d in self.goal.domains:
-            informed = self.informed.get(d, ())
-            for s in dict.fromkeys(spec[d]["reqt"]):
-                if s in informed:
-                    tp += 1
-                else:
-                    fn += 1
         for d, slots in self.informed.items():
             g = spec.get(d)
             reqt = g["reqt"] if g else ()
             info = g["info"] if g else {}
-            for s in slots & _PAPER_FP_SLOTS[d]:
+            for s in slots & _CONVLAB_FP_SLOTS[d]:
                 if s not in reqt and s not in info:
                     fp += 1
         return tp, fn, fp
@@ -537,29 +508,23 @@ class Evaluator:
         return precision, recall, 2 * precision * recall / (precision + recall)
 
     def _paper_success(self) -> bool:
-        book = self.book_rate()
-        recall = self._paper_inform_f1()[1]
-        if book is None:
-            return recall == 1
-        return book == 1 and (recall is None or recall == 1)
+        return self._convlab_scores_ok()
 
 
-def _paper_time(value: object) -> int | None:
-    """``"HH:MM"`` as HH*100+MM, the paper's evaluator's reading (None: unreadable)."""
+def _convlab_time(value: object) -> int | None:
+    """``"H:M"`` as H*100+M, the ConvLab evaluators' reading (None: unreadable)."""
     if not isinstance(value, str):
         return None
     parts = value.split(":")
-    if len(parts) < 2:
-        return None
     try:
         return int(parts[0]) * 100 + int(parts[1])
-    except ValueError:
+    except (ValueError, IndexError):
         return None
 
 
-# The paper evaluator's act slots (lower-case abbreviations) -> full names, per domain; only
+# The ConvLab evaluators' act slots (lower-case abbreviations) -> full names, per domain; only
 # these count as informed, and only these domains move cur_domain.
-_PAPER_MAPPING: dict[str, dict[str, str]] = {
+_CONVLAB_MAPPING: dict[str, dict[str, str]] = {
     "attraction": {"addr": "address", "area": "area", "fee": "entrance fee", "name": "name",
                    "phone": "phone", "post": "postcode", "type": "type"},
     "hospital": {"post": "postcode", "phone": "phone", "addr": "address",
@@ -574,9 +539,9 @@ _PAPER_MAPPING: dict[str, dict[str, str]] = {
     "train": {"id": "trainID", "arrive": "arriveBy", "day": "day", "depart": "departure",
               "dest": "destination", "time": "duration", "leave": "leaveAt", "ticket": "price"},
 }
-# The slots that can be false positives: the paper lists requestable slots as abbreviations and
-# compares full names against them, so only names spelt the same both ways ever match.
-_PAPER_FP_SLOTS: dict[str, frozenset[str]] = {
+# The slots that can be false positives: the ConvLab evaluators list requestable slots as
+# abbreviations and compare full names against them, so only names spelt alike ever match.
+_CONVLAB_FP_SLOTS: dict[str, frozenset[str]] = {
     "attraction": frozenset({"phone", "area", "type"}),
     "hospital": frozenset({"phone"}),
     "hotel": frozenset({"phone", "internet", "parking", "area", "type", "stars"}),
@@ -587,17 +552,7 @@ _PAPER_FP_SLOTS: dict[str, frozenset[str]] = {
 }
 _PAPER_INFORM: frozenset[str] = frozenset({"inform", "recommend", "offerbook", "offerbooked"})
 _PAPER_UNSCORED: frozenset[str] = frozenset({"name", "departure", "destination"})
-
-
-def _cl2_time(value: object) -> int | None:
-    """``"H:M"`` as H*100+M, ConvLab-2's reading (None: unreadable)."""
-    if not isinstance(value, str):
-        return None
-    parts = value.split(":")
-    try:
-        return int(parts[0]) * 100 + int(parts[1])
-    except (ValueError, IndexError):
-        return None
+_CL2_UNSCORED: frozenset[str] = frozenset({"departure", "destination"})
 
 
 def _cl2_soft_ok(record: Mapping[str, object], soft: list[tuple[str, str]],
@@ -612,7 +567,7 @@ def _cl2_soft_ok(record: Mapping[str, object], soft: list[tuple[str, str]],
             continue
         got = record[key]
         if key == "leaveAt" or key == "arriveBy":
-            want, have = _cl2_time(val), _cl2_time(got)
+            want, have = _convlab_time(val), _convlab_time(got)
             if want is None or have is None:
                 continue
             if (want > have) if key == "leaveAt" else (want < have):
@@ -709,34 +664,8 @@ def _cl2_postcode(value: str) -> bool:
             and all("a" <= c <= "z" for c in letters))
 
 
-# ConvLab-2's evaluator: act slots (lower-case abbreviations) -> full names per domain (only
-# these count as informed), the slots that can be false positives (it lists requestable slots
-# as abbreviations and compares full names with them, so only names spelt alike ever match),
-# the values it skips, and its area/day lists.
-_CL2_MAPPING: dict[str, dict[str, str]] = {
-    "attraction": {"addr": "address", "area": "area", "fee": "entrance fee", "name": "name",
-                   "phone": "phone", "post": "postcode", "type": "type"},
-    "hospital": {"post": "postcode", "phone": "phone", "addr": "address",
-                 "department": "department"},
-    "hotel": {"addr": "address", "area": "area", "internet": "internet", "parking": "parking",
-              "name": "name", "phone": "phone", "post": "postcode", "price": "pricerange",
-              "stars": "stars", "type": "type"},
-    "police": {"post": "postcode", "phone": "phone", "addr": "address"},
-    "restaurant": {"addr": "address", "area": "area", "food": "food", "name": "name",
-                   "phone": "phone", "post": "postcode", "price": "pricerange"},
-    "taxi": {"car": "car type", "phone": "phone"},
-    "train": {"id": "trainID", "arrive": "arriveBy", "day": "day", "depart": "departure",
-              "dest": "destination", "time": "duration", "leave": "leaveAt", "ticket": "price"},
-}
-_CL2_FP_SLOTS: dict[str, frozenset[str]] = {
-    "attraction": frozenset({"phone", "area", "type"}),
-    "hospital": frozenset({"phone"}),
-    "hotel": frozenset({"phone", "internet", "parking", "area", "type", "stars"}),
-    "police": frozenset({"phone"}),
-    "restaurant": frozenset({"phone", "area", "food"}),
-    "taxi": frozenset({"phone"}),
-    "train": frozenset(),
-}
+# ConvLab-2's evaluator (its act-slot mapping and false-positive slots are _CONVLAB_*): the
+# values it skips, and its area/day lists.
 _CL2_NUL: frozenset[str] = frozenset({"", "dont care", "not mentioned", "don't care",
                                       "dontcare", "do n't care"})
 _CL2_AREAS: frozenset[str] = frozenset({"centre", "east", "south", "west", "north"})

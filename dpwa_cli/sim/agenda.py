@@ -53,6 +53,8 @@ from dpwa_cli.multiwoz.ontology import (
 )
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from dpwa_cli.multiwoz.db import Database
     from dpwa_cli.multiwoz.goals import Goal
 
@@ -112,10 +114,13 @@ class _DomainGoal:
         self.needs_book = bool(self.book)
         self.booked = False
 
-    def incomplete(self) -> bool:
+    def incomplete(self, unheard: frozenset[str] = frozenset()) -> bool:
+        """Whether a booking or a requested value (None, or one of ``unheard``) is missing."""
         if self.needs_book and not self.booked:
             return True
-        return any(v is None for v in self.reqt.values())
+        if unheard:
+            return any(v is None or v in unheard for v in self.reqt.values())
+        return None in self.reqt.values()
 
     def constraint(self, slot: str) -> str | None:
         """The user's current value for ``slot`` (info first, then booking), or None."""
@@ -202,6 +207,12 @@ class AgendaUser:
 
     # Per domain, the inform slots that pop as one booking run (and are not "info").
     _book_slots: dict[str, frozenset[str]]
+    # What the worlds' users change (class attributes, so the inner loop stays cheap):
+    _UNHEARD: frozenset[str] = frozenset()  # reqt values still unknown besides None
+    _NEXT_ON_TOP = False        # push the next domain's asks even over a fresh reaction
+    _FIRST_POPS_FIRST = True    # push requests/booking slots so the goal's first pops first
+    _OPEN_UNSAYABLE = False     # open with goal slots that have no user abbreviation too
+    _DONTCARE_WORD = _DONTCARE  # how an answer says "dontcare"
 
     def __init__(self, db: Database, config: AgendaConfig | None = None) -> None:
         self.db = db  # kept for API symmetry (the user's checks are goal-only)
@@ -228,21 +239,14 @@ class AgendaUser:
         self._domains = [d for d in goal.domains if d in _REAL and d in goal.spec]
         if not self._domains:
             raise DpwaError("goal: expected at least one real domain in goal.domains")
-        self._goals = {d: _DomainGoal(goal.spec[d]) for d in self._domains}
+        self._goals = goals = {d: self._new_goal(goal.spec[d]) for d in self._domains}
         self.done = False
         self.complete = False
         self.malformed = 0
         self.cur_domain = None
         self._stack = [_BYE]
         for d in reversed(self._domains):
-            g = self._goals[d]
-            items = list(g.want_info.items())
-            rng.shuffle(items)
-            diaact = _INFORM[d]
-            abbr = _OUT[diaact][1]
-            for slot, value in items:
-                if slot in abbr:
-                    self._push(diaact, slot, value)
+            self._push_opening(d, goals[d], rng)
         self._turn = 2
         self._push_num = 0
         self._next_incomplete()
@@ -258,7 +262,8 @@ class AgendaUser:
         if self._turn > self.config.max_turn:
             self._stack = [_BYE]
         else:
-            if not self._react(self._parse(system_act)) and self._push_num == 0:
+            if not self._react(self._parse(system_act)) and (
+                    self._NEXT_ON_TOP or self._push_num == 0):
                 self._next_incomplete()
             self._finish_turn()
         return self._pop()
@@ -267,6 +272,26 @@ class AgendaUser:
     def turn(self) -> int:
         """The turn counter (2 per user turn so far)."""
         return self._turn
+
+    # --- the opening --------------------------------------------------------------------------
+
+    def _new_goal(self, spec: dict) -> _DomainGoal:
+        """The working copy of one domain's goal spec."""
+        return _DomainGoal(spec)
+
+    def _opening_info(self, g: _DomainGoal) -> dict[str, str]:
+        """The constraints a domain opens with."""
+        return g.want_info
+
+    def _push_opening(self, domain: str, g: _DomainGoal, rng: random.Random) -> None:
+        """Push ``domain``'s opening informs in shuffled order."""
+        items = list(self._opening_info(g).items())
+        rng.shuffle(items)
+        diaact = _INFORM[domain]
+        abbr = None if self._OPEN_UNSAYABLE else _OUT[diaact][1]
+        for slot, value in items:
+            if abbr is None or slot in abbr:
+                self._push(diaact, slot, value)
 
     # --- input ----------------------------------------------------------------------------
 
@@ -394,23 +419,32 @@ class AgendaUser:
             if value is not None:
                 self._push(diaact, slot, value)
             elif self._rng.random() < self.config.dontcare_p:
-                self._push(diaact, slot, _DONTCARE)
+                self._push(diaact, slot, self._DONTCARE_WORD)
 
-    def _place_address(self, slot: str) -> str | None:
-        """Taxi route from earlier places' addresses: destination = last, departure = 2nd last."""
+    def _place_before_taxi(self, slot: str, is_place: Callable[[str], bool]) -> str | None:
+        """The goal domain a taxi ``slot`` names: destination = the last domain before the taxi
+        with ``is_place``, departure = the one before it; None without one."""
         places = []
         for d in self._domains:
             if d == "taxi":
                 break
-            if "address" in self._goals[d].reqt:
+            if is_place(d):
                 places.append(d)
         k = 1 if slot == "destination" else 2
-        if len(places) < k:
+        return places[-k] if len(places) >= k else None
+
+    def _place_address(self, slot: str) -> str | None:
+        """Taxi route from earlier places' addresses: destination = last, departure = 2nd last."""
+        place = self._place_before_taxi(slot, lambda d: "address" in self._goals[d].reqt)
+        if place is None:
             return None
-        value = self._goals[places[-k]].reqt["address"]
-        if value is None or value.startswith('"'):
-            return None
-        return value
+        value = self._goals[place].reqt["address"]
+        return value if value is not None and self._usable_address(value) else None
+
+    @staticmethod
+    def _usable_address(value: str) -> bool:
+        """Whether a heard address can be a taxi endpoint (a quoted not-sure one cannot)."""
+        return not value.startswith('"')
 
     def _select(self, domain: str, slots: list[tuple[str, str]]) -> None:
         """System select: state the user's own value, else pick one of the offered options."""
@@ -418,14 +452,42 @@ class AgendaUser:
         if not slots:
             return
         g = self._goals[domain]
-        value = g.constraint(slots[0][0])
+        value = self._constraint(g, slots[0][0])
         if value is not None:
             self._push(_INFORM[domain], slots[0][0], value)
         elif not self._pending_info(domain):
-            slot, value = slots[self._rng.randrange(len(slots))]
+            slot, value = self._rng.choice(slots)
             self._push(_INFORM[domain], slot, value)
             if slot in g.reqt:
-                g.reqt[slot] = f'"{value}"' if value in _NOT_SURE else value
+                self._hear_selected(domain, g, slot, value)
+
+    @staticmethod
+    def _constraint(g: _DomainGoal, slot: str) -> str | None:
+        """The value the user states for ``slot`` (:meth:`_DomainGoal.constraint`)."""
+        return g.constraint(slot)
+
+    def _hear_selected(self, domain: str, g: _DomainGoal, slot: str, value: str) -> None:
+        """Store a requested value the user picked itself from a Select."""
+        g.reqt[slot] = f'"{value}"' if value in _NOT_SURE else value
+
+    def _hear_offered(self, domain: str, g: _DomainGoal, slot: str, value: str,
+                      not_sure: frozenset[str]) -> None:
+        """An offered requested value (quoted if ``not_sure``), unless informs are pending."""
+        if not self._pending_info(domain):
+            self._remove(_REQUEST[domain], slot)
+            g.reqt[slot] = f'"{value}"' if value in not_sure else value
+
+    def _say_real(self, domain: str, real: dict[str, str], failed: dict[str, str]) -> None:
+        """Inform each real goal value the failed set does not hold (in the real goal's order)."""
+        diaact = _INFORM[domain]
+        for slot, value in real.items():
+            if failed.get(slot) != value:
+                self._push(diaact, slot, value)
+
+    def _close(self) -> None:
+        """Give up: only bye is left."""
+        self._stack = [_BYE]
+        self._push_num = 0
 
     def _reinform(self, domain: str, failed: dict, real: dict) -> None:
         """Inform the real goal value of every slot where it differs from the failed one."""
@@ -461,29 +523,40 @@ class AgendaUser:
             return True
         return False
 
+    def _booking_to_say(self, g: _DomainGoal) -> dict[str, str]:
+        """The booking slots the user gives when its domain's booking is next."""
+        return g.want_book
+
     def _next_incomplete(self) -> None:
-        """Push requests or booking slots for the first incomplete domain (REFERENCE §4.3.4)."""
+        """Push requests or booking slots for the first incomplete domain (REFERENCE §4.3.4),
+        unless that domain still has informs (requests) pending; only "name" if it is unknown."""
+        unheard = self._UNHEARD
         for d in self._domains:
             g = self._goals[d]
-            unknown = [s for s, v in g.reqt.items() if v is None]
+            if unheard:
+                unknown = [s for s, v in g.reqt.items() if v is None or v in unheard]
+            else:
+                unknown = [s for s, v in g.reqt.items() if v is None]
             if unknown:
                 if "name" in unknown:
                     unknown = ["name"]
                 if not self._pending_info(d) and not self._pending(_REQUEST[d]):
                     diaact = _REQUEST[d]
-                    for slot in reversed(unknown):
+                    for slot in reversed(unknown) if self._FIRST_POPS_FIRST else unknown:
                         self._push(diaact, slot, "?")
                 return
             if g.needs_book and not g.booked:
                 if not self._pending(_INFORM[d]):
                     diaact = _INFORM[d]
-                    for slot, value in reversed(list(g.want_book.items())):
+                    items = self._booking_to_say(g).items()
+                    for slot, value in reversed(list(items)) if self._FIRST_POPS_FIRST else items:
                         self._push(diaact, slot, value)
                 return
 
     def _finish_turn(self) -> None:
         """Update ``complete``; a complete goal clears the agenda to bye."""
-        self.complete = not any(g.incomplete() for g in self._goals.values())
+        unheard = self._UNHEARD
+        self.complete = not any(g.incomplete(unheard) for g in self._goals.values())
         if self.complete:
             self._stack = [_BYE]
 
@@ -560,8 +633,8 @@ class AgendaUser:
 
 # --- the paper's user (AgendaConfig.paper_compat) -----------------------------------------------
 
-# The paper's booking slots, the same for every domain (train ``day`` included).
-_PAPER_BOOK_SLOTS: frozenset[str] = frozenset({"people", "day", "stay", "time"})
+# The ConvLab users' booking slots, the same for every domain (train ``day`` included).
+_CONVLAB_BOOK_SLOTS: frozenset[str] = frozenset({"people", "day", "stay", "time"})
 # Reqt values the paper's user still counts as unknown (quoted ones count as heard).
 _PAPER_NOT_SURE: frozenset[str] = frozenset({"?", "don't care", "none", "no"})
 _PAPER_DONTCARE = "don't care"
@@ -620,7 +693,50 @@ class _ValueMatcher:
         return value
 
 
-class PaperAgendaUser(AgendaUser):
+class _ConvlabUser(AgendaUser):
+    """What the paper's and ConvLab-2's users share where they differ from dpwa's: offered
+    values are read through :class:`_ValueMatcher`; booking slots are people/day/stay/time in
+    every domain; every goal slot opens; after each reaction the next incomplete domain's
+    requests or booking slots are pushed, in goal order (the last pops first); a NoOffer/NoBook
+    retires an unused failing set, else ends the dialogue, answered or booked or not."""
+
+    _NEXT_ON_TOP = True
+    _FIRST_POPS_FIRST = False
+    _OPEN_UNSAYABLE = True
+
+    def __init__(self, db: Database, config: AgendaConfig | None = None) -> None:
+        super().__init__(db, config)
+        self._book_slots = {d: _CONVLAB_BOOK_SLOTS for d in USR_DA}
+        self._match = _ValueMatcher(db)
+
+    def _refuse_info(self, domain: str, g: _DomainGoal, failed: dict[str, str] | None) -> bool:
+        """NoOffer: say the real info where the unused ``failed`` info differs, else give up
+        (True) if the domain has requests."""
+        if failed:
+            self._say_real(domain, g.info, failed)
+            g.want_info = g.info
+            g.fail_info = False
+            return False
+        if g.reqt:
+            self._close()
+            return True
+        return False
+
+    def _refuse_book(self, domain: str, g: _DomainGoal, failed: dict[str, str] | None) -> bool:
+        """NoBook: say the real booking where the unused ``failed`` booking differs, else give up
+        (True) if the domain books."""
+        if failed:
+            self._say_real(domain, g.book, failed)
+            g.want_book = g.book
+            g.fail_book = False
+            return False
+        if g.needs_book:
+            self._close()
+            return True
+        return False
+
+
+class PaperAgendaUser(_ConvlabUser):
     """The paper's own agenda user (its ConvLab-1 fork), where it changes what a policy meets.
 
     Differences from :class:`AgendaUser` (REFERENCE-CONVLAB §4.2-4.4):
@@ -645,69 +761,33 @@ class PaperAgendaUser(AgendaUser):
       the last one pops first.
     """
 
+    _UNHEARD = _PAPER_NOT_SURE
+    _DONTCARE_WORD = _PAPER_DONTCARE
+
     def __init__(self, db: Database, config: AgendaConfig | None = None) -> None:
         super().__init__(db, config)
-        self._book_slots = {d: _PAPER_BOOK_SLOTS for d in USR_DA}
-        self._match = _ValueMatcher(db)
         self._sys_domain: str | None = None
-        self._order: dict[str, int] = {}
 
     # --- the dialogue -------------------------------------------------------------------------
 
     def reset(self, goal: Goal, rng: random.Random) -> dict:
         """Start a dialogue for ``goal``; return the user's opening act."""
-        self.goal = goal
-        self._rng = rng
-        self._domains = [d for d in goal.domains if d in _REAL and d in goal.spec]
-        if not self._domains:
-            raise DpwaError("goal: expected at least one real domain in goal.domains")
-        self._goals = goals = {}
-        for d in self._domains:
-            g = goals[d] = _DomainGoal(goal.spec[d])
-            spec = goal.spec[d]
-            if g.fail_info:  # only the failing set is checked while it is active
-                g.want_info = _clean(spec.get("fail_info"))
-            if g.fail_book:
-                g.want_book = _clean(spec.get("fail_book"))
-        self.done = False
-        self.complete = False
-        self.malformed = 0
-        self.cur_domain = None
         self._sys_domain = None
-        self._stack = [_BYE]
-        for d in reversed(self._domains):
-            items = list(goals[d].want_info.items())
-            rng.shuffle(items)
-            diaact = _INFORM[d]
-            for slot, value in items:
-                self._push(diaact, slot, value)
-        self._turn = 2
-        self._push_num = 0
-        self._paper_next_incomplete()
-        self._finish_turn()
-        return self._pop()
+        return super().reset(goal, rng)
 
-    def respond(self, system_act: dict) -> dict:
-        """React to ``system_act`` as the paper's user does and return the next user act."""
-        if self.done:
-            raise DpwaError("agenda: respond() called after the user ended the dialogue")
-        self._turn += 2
-        self._push_num = 0
-        if self._turn > self.config.max_turn:
-            self._stack = [_BYE]
-        else:
-            self._paper_update(self._parse(system_act))
-            self._finish_turn()
-        return self._pop()
-
-    def _finish_turn(self) -> None:
-        self.complete = not any(_paper_incomplete(g) for g in self._goals.values())
-        if self.complete:
-            self._stack = [_BYE]
+    def _new_goal(self, spec: dict) -> _DomainGoal:
+        """A domain goal that checks only the failing set while it is active."""
+        g = _DomainGoal(spec)
+        if g.fail_info:
+            g.want_info = _clean(spec.get("fail_info"))
+        if g.fail_book:
+            g.want_book = _clean(spec.get("fail_book"))
+        return g
 
     # --- reaction -----------------------------------------------------------------------------
 
-    def _paper_update(self, acts: list[tuple[str, str, list[tuple[str, str]]]]) -> None:
+    def _react(self, acts: list[tuple[str, str, list[tuple[str, str]]]]) -> bool:
+        """Apply one system act as the paper's user does; True when it gives up."""
         goals = self._goals
         for domain, _, _ in acts:
             if domain in goals:
@@ -715,10 +795,10 @@ class PaperAgendaUser(AgendaUser):
         for domain, intent, _ in acts:  # first pass: refusals
             if intent == "nooffer":
                 if domain in goals and self._paper_nooffer(domain):
-                    return
+                    return True
             elif intent == "nobook":
-                if self._paper_nobook():
-                    return
+                if self._sys_domain in goals and self._paper_nobook(self._sys_domain):
+                    return True
         match = self._match
         for domain, intent, slots in acts:
             if intent == "nooffer" or intent == "nobook" or domain == "general":
@@ -733,7 +813,7 @@ class PaperAgendaUser(AgendaUser):
                     if intent == "book" and right:
                         self._accept_booking(domain)
                 elif intent == "request":
-                    self._paper_answer(domain, slots)
+                    self._answer(domain, slots)
                 continue
             if domain not in goals:
                 continue
@@ -742,10 +822,10 @@ class PaperAgendaUser(AgendaUser):
                 if self._paper_check(domain, slots) and intent == "offerbooked":
                     self._accept_booking(domain)
             elif intent == "request":
-                self._paper_answer(domain, slots)
+                self._answer(domain, slots)
             elif intent == "select":
-                self._paper_select(domain, [(s, match(domain, s, v)) for s, v in slots])
-        self._paper_next_incomplete()
+                self._select(domain, [(s, match(domain, s, v)) for s, v in slots])
+        return False
 
     def _accept_booking(self, domain: str) -> None:
         g = self._goals[domain]
@@ -759,9 +839,7 @@ class PaperAgendaUser(AgendaUser):
         right = True
         for slot, value in slots:
             if slot in g.reqt:
-                if not self._pending_info(domain):
-                    self._remove(_REQUEST[domain], slot)
-                    g.reqt[slot] = f'"{value}"' if value in _NOT_SURE else value
+                self._hear_offered(domain, g, slot, value, _NOT_SURE)
                 continue
             want = g.want_info.get(slot)
             if want is None or not self._paper_differs(slot, want, value):
@@ -779,116 +857,30 @@ class PaperAgendaUser(AgendaUser):
             return _wrong(slot, want, value)
         return True
 
-    def _paper_answer(self, domain: str, slots: list[tuple[str, str]]) -> None:
-        g = self._goals[domain]
-        diaact = _INFORM[domain]
-        rng = self._rng
-        for slot, _ in slots:
-            if slot in g.reqt:
-                continue
-            value = g.constraint(slot)
-            if value is None and domain == "taxi" and slot in ("destination", "departure"):
-                value = self._paper_place(slot)
-            if value is not None:
-                self._push(diaact, slot, value)
-            elif rng.random() < self.config.dontcare_p:
-                self._push(diaact, slot, _PAPER_DONTCARE)
+    @staticmethod
+    def _usable_address(value: str) -> bool:
+        """The paper's user takes any heard address but a not-sure one for a taxi endpoint."""
+        return value not in _PAPER_NOT_SURE
 
-    def _paper_place(self, slot: str) -> str | None:
-        """A taxi endpoint from the addresses heard for the places before the taxi."""
-        places = []
-        for d in self._domains:
-            if d == "taxi":
-                break
-            if "address" in self._goals[d].reqt:
-                places.append(d)
-        k = 1 if slot == "destination" else 2
-        if len(places) < k:
-            return None
-        value = self._goals[places[-k]].reqt["address"]
-        return None if value is None or value in _PAPER_NOT_SURE else value
-
-    def _paper_select(self, domain: str, slots: list[tuple[str, str]]) -> None:
-        slots = [(s, v) for s, v in slots if s != "choice"]
-        if not slots:
-            return
-        g = self._goals[domain]
-        value = g.constraint(slots[0][0])
-        if value is not None:
-            self._push(_INFORM[domain], slots[0][0], value)
-        elif not self._pending_info(domain):
-            slot, value = self._rng.choice(slots)
-            self._push(_INFORM[domain], slot, value)
-            if slot in g.reqt:
-                self._remove(_REQUEST[domain], slot)
-                g.reqt[slot] = value
+    def _hear_selected(self, domain: str, g: _DomainGoal, slot: str, value: str) -> None:
+        """A value picked from a Select is heard as said, and no longer requested."""
+        self._remove(_REQUEST[domain], slot)
+        g.reqt[slot] = value
 
     def _paper_nooffer(self, domain: str) -> bool:
+        """No entity: say the real info where the active fail_info differs, else give up."""
         g = self._goals[domain]
-        if g.fail_info:
-            diaact = _INFORM[domain]
-            failed = g.want_info
-            for slot, value in g.info.items():
-                if failed.get(slot) != value:
-                    self._push(diaact, slot, value)
-            g.want_info = g.info
-            g.fail_info = False
-            return False
-        if g.reqt:
-            self._stack = [_BYE]
-            return True
-        return False
+        return self._refuse_info(domain, g, g.want_info if g.fail_info else None)
 
-    def _paper_nobook(self) -> bool:
-        domain = self._sys_domain
-        if domain is None:
-            return False
+    def _paper_nobook(self, domain: str) -> bool:
+        """Booking refused: say the real booking where the active fail_book differs, else give
+        up."""
         g = self._goals[domain]
-        if g.fail_book:
-            diaact = _INFORM[domain]
-            failed = g.want_book
-            for slot, value in g.book.items():
-                if failed.get(slot) != value:
-                    self._push(diaact, slot, value)
-            g.want_book = g.book
-            g.fail_book = False
-            return False
-        if g.needs_book:
-            self._stack = [_BYE]
-            return True
-        return False
-
-    def _paper_next_incomplete(self) -> None:
-        """Ask for the first incomplete domain's requests, or give its booking slots."""
-        for d in self._domains:
-            g = self._goals[d]
-            unknown = [s for s, v in g.reqt.items() if v is None or v in _PAPER_NOT_SURE]
-            if unknown:
-                if "name" in unknown:
-                    unknown = ["name"]
-                if not self._pending_info(d) and not self._pending(_REQUEST[d]):
-                    diaact = _REQUEST[d]
-                    for slot in unknown:
-                        self._push(diaact, slot, "?")
-                return
-            if g.needs_book and not g.booked:
-                if not self._pending(_INFORM[d]):
-                    diaact = _INFORM[d]
-                    for slot, value in g.want_book.items():
-                        self._push(diaact, slot, value)
-                return
-
-
-def _paper_incomplete(g: _DomainGoal) -> bool:
-    if g.needs_book and not g.booked:
-        return True
-    return any(v is None or v in _PAPER_NOT_SURE for v in g.reqt.values())
+        return self._refuse_book(domain, g, g.want_book if g.fail_book else None)
 
 
 # --- ConvLab-2's user (the convlab2 world: choice_any, notbook, same_ref_p) ---------------------
 
-# ConvLab-2's booking slots, the same for every domain (train ``day`` included).
-_CL2_BOOK_SLOTS: frozenset[str] = frozenset({"people", "day", "stay", "time"})
 # Reqt values ConvLab-2's user still counts as unknown (quoted ones count as heard).
 _CL2_NOT_SURE: frozenset[str] = frozenset({"?", "dontcare", "none", "no"})
 _CL2_OFFER: frozenset[str] = frozenset({"inform", "recommend", "offerbook", "offerbooked"})
@@ -960,7 +952,7 @@ class _Cl2DomainGoal(_DomainGoal):
         self.fb = _clean(spec.get("fail_book"))
 
 
-class Convlab2AgendaUser(AgendaUser):
+class Convlab2AgendaUser(_ConvlabUser):
     """ConvLab-2's agenda user (``policy_agenda_multiwoz.py``), where it changes what a system
     meets. :class:`AgendaUser` builds one when ``config.convlab2_user`` is on.
 
@@ -993,52 +985,23 @@ class Convlab2AgendaUser(AgendaUser):
 
     def __init__(self, db: Database, config: AgendaConfig | None = None) -> None:
         super().__init__(db, config)
-        self._book_slots = {d: _CL2_BOOK_SLOTS for d in USR_DA}
-        self._match = _ValueMatcher(db)
         self._same_p = self.config.same_ref_p
 
     # --- the dialogue -------------------------------------------------------------------------
 
-    def reset(self, goal: Goal, rng: random.Random) -> dict:
-        """Start a dialogue for ``goal``; return the user's opening act."""
-        self.goal = goal
-        self._rng = rng
-        self._domains = [d for d in goal.domains if d in _REAL and d in goal.spec]
-        if not self._domains:
-            raise DpwaError("goal: expected at least one real domain in goal.domains")
-        self._goals = goals = {d: _Cl2DomainGoal(goal.spec[d]) for d in self._domains}
-        self.done = False
-        self.complete = False
-        self.malformed = 0
-        self.cur_domain = None
-        self._stack = [_BYE]
-        for d in reversed(self._domains):
-            g = goals[d]
-            items = list((g.fi or g.info).items())
-            rng.shuffle(items)
-            diaact = _INFORM[d]
-            for slot, value in items:
-                self._push(diaact, slot, value)
-            self._push(diaact, _NONE, _NONE)
-        self._turn = 2
-        self._push_num = 0
-        self._cl2_next_incomplete()
-        self._finish_turn()
-        return self._pop()
+    def _new_goal(self, spec: dict) -> _DomainGoal:
+        return _Cl2DomainGoal(spec)
 
-    def respond(self, system_act: dict) -> dict:
-        """React to ``system_act`` as ConvLab-2's user does and return the next user act."""
-        if self.done:
-            raise DpwaError("agenda: respond() called after the user ended the dialogue")
-        self._turn += 2
-        self._push_num = 0
-        if self._turn > self.config.max_turn:
-            self._stack = [_BYE]
-        else:
-            if not self._cl2_update(self._cl2_parse(system_act)):
-                self._cl2_next_incomplete()
-            self._finish_turn()
-        return self._pop()
+    def _opening_info(self, g: _DomainGoal) -> dict[str, str]:
+        return g.fi or g.info  # type: ignore[attr-defined]
+
+    def _push_opening(self, domain: str, g: _DomainGoal, rng: random.Random) -> None:
+        """The shuffled opening informs, then ``["none", "none"]``."""
+        super()._push_opening(domain, g, rng)
+        self._push(_INFORM[domain], _NONE, _NONE)
+
+    def _booking_to_say(self, g: _DomainGoal) -> dict[str, str]:
+        return g.fb or g.book  # type: ignore[attr-defined]
 
     def reqt_values(self, domain: str) -> dict[str, str | None]:
         """What the user heard for ``domain``'s requested slots (None: not yet); read-only."""
@@ -1047,7 +1010,7 @@ class Convlab2AgendaUser(AgendaUser):
 
     # --- input --------------------------------------------------------------------------------
 
-    def _cl2_parse(self, act: object) -> list[tuple[str, str, list[tuple[str, str]]]]:
+    def _parse(self, act: object) -> list[tuple[str, str, list[tuple[str, str]]]]:
         """System act -> [(domain, intent, [(full slot, value)])], one entry per key as
         ConvLab-2 regroups it (``Choice=0`` moved to ``<Domain>-NoOffer``)."""
         if not isinstance(act, dict):
@@ -1097,7 +1060,7 @@ class Convlab2AgendaUser(AgendaUser):
 
     # --- reaction -----------------------------------------------------------------------------
 
-    def _cl2_update(self, acts: list[tuple[str, str, list[tuple[str, str]]]]) -> bool:
+    def _react(self, acts: list[tuple[str, str, list[tuple[str, str]]]]) -> bool:
         """Apply one system act; True when the user gives up (the stack is then just bye)."""
         goals = self._goals
         for domain, _, _ in acts:
@@ -1127,7 +1090,7 @@ class Convlab2AgendaUser(AgendaUser):
                 elif intent == "request":
                     self._cl2_answer(domain, slots)
                 elif intent == "select":
-                    self._cl2_select(domain, slots)
+                    self._select(domain, slots)
         notbook = self.config.notbook
         for domain, intent, slots in acts:
             if intent == "inform" or intent == "recommend":
@@ -1139,7 +1102,8 @@ class Convlab2AgendaUser(AgendaUser):
                     self._push(_INFORM[self.cur_domain], *_NOTBOOK)
         return False
 
-    def _cl2_constraint(self, g: _Cl2DomainGoal, slot: str) -> str | None:
+    @staticmethod
+    def _constraint(g: _Cl2DomainGoal, slot: str) -> str | None:  # type: ignore[override]
         """The value the user states for ``slot``: unused fail_info, else info, then the same
         for booking slots (ConvLab-2's order), or None."""
         if g.fi:
@@ -1166,9 +1130,7 @@ class Convlab2AgendaUser(AgendaUser):
             if slot == "choice" and self.config.choice_any and value not in _CL2_ONE_CHOICE:
                 self._push(diaact, *_CHOICE_ANY)
             if slot in g.reqt:
-                if not self._pending_info(domain):
-                    self._remove(_REQUEST[domain], slot)
-                    g.reqt[slot] = f'"{value}"' if value in _CL2_NOT_SURE else value
+                self._hear_offered(domain, g, slot, value, _CL2_NOT_SURE)
             elif g.fi and slot in g.fi and _differs(g.fi[slot], value):
                 self._push(diaact, slot, g.fi[slot])
                 right = False
@@ -1196,7 +1158,7 @@ class Convlab2AgendaUser(AgendaUser):
                     continue
             if slot in g.reqt:
                 continue
-            value = self._cl2_constraint(g, slot)
+            value = self._constraint(g, slot)
             if value is None:
                 value = _DONTCARE
                 if domain == "taxi" and (slot == "destination" or slot == "departure"):
@@ -1206,100 +1168,41 @@ class Convlab2AgendaUser(AgendaUser):
     def _cl2_place(self, slot: str) -> str:
         """Taxi endpoint: destination = the last place before the taxi, departure = the one
         before it; its goal name, else "the <domain>"; ``dontcare`` without such a place."""
-        places = []
-        for d in self._domains:
-            if d == "taxi":
-                break
-            if d in _CL2_PLACES:
-                places.append(d)
-        k = 1 if slot == "destination" else 2
-        if len(places) < k:
+        place = self._place_before_taxi(slot, _CL2_PLACES.__contains__)
+        if place is None:
             return _DONTCARE
-        place = places[-k]
         name = self._goals[place].info.get("name")
         return name if name is not None and name not in _CL2_NOT_SURE else f"the {place}"
 
-    def _cl2_select(self, domain: str, slots: list[tuple[str, str]]) -> None:
-        """System select: the user's own value for the first slot, else one offered option."""
-        g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
-        diaact = _INFORM[domain]
+    def _select(self, domain: str, slots: list[tuple[str, str]]) -> None:
+        """System select: with ``choice_any`` maybe "any of them", then dpwa's select."""
         if self.config.choice_any:
+            diaact = _INFORM[domain]
             for slot, value in slots:
                 if slot == "choice" and value not in _CL2_ONE_CHOICE:
                     self._push(diaact, *_CHOICE_ANY)
-        slots = [(s, v) for s, v in slots if s != "choice"]
-        if not slots:
-            return
-        value = self._cl2_constraint(g, slots[0][0])
-        if value is not None:
-            self._push(diaact, slots[0][0], value)
-        elif not self._pending_info(domain):
-            slot, value = self._rng.choice(slots)
-            self._push(diaact, slot, value)
-            if slot in g.reqt:
-                self._remove(_REQUEST[domain], slot)
-                g.reqt[slot] = None if value in _CL2_NOT_SURE else value
+        super()._select(domain, slots)
+
+    def _hear_selected(self, domain: str, g: _DomainGoal, slot: str, value: str) -> None:
+        """A value picked from a Select is heard (a not-sure one stays unknown)."""
+        self._remove(_REQUEST[domain], slot)
+        g.reqt[slot] = None if value in _CL2_NOT_SURE else value
 
     def _cl2_nooffer(self, domain: str) -> bool:
-        """No entity: say the real info where the failing one differs, else give up (True) if
-        the domain has requests."""
+        """No entity: retire the unused fail_info, else give up (True) if the domain has
+        requests."""
         g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
-        if g.fi:
-            diaact = _INFORM[domain]
-            for slot, value in g.info.items():
-                if g.fi.get(slot) != value:
-                    self._push(diaact, slot, value)
-            g.fi = {}
-            g.want_info = g.info
-            g.fail_info = False
-            return False
-        if g.reqt:
-            self._close()
-            return True
-        return False
+        gave_up = self._refuse_info(domain, g, g.fi)
+        g.fi = {}
+        return gave_up
 
     def _cl2_nobook(self, domain: str) -> bool:
-        """Booking refused: say the real booking where the failing one differs, else give up
-        (True) if the domain books."""
+        """Booking refused: retire the unused fail_book, else give up (True) if the domain
+        books."""
         g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
-        if g.fb:
-            diaact = _INFORM[domain]
-            for slot, value in g.book.items():
-                if g.fb.get(slot) != value:
-                    self._push(diaact, slot, value)
-            g.fb = {}
-            g.want_book = g.book
-            g.fail_book = False
-            return False
-        if g.needs_book:
-            self._close()
-            return True
-        return False
-
-    def _close(self) -> None:
-        self._stack = [_BYE]
-        self._push_num = 0
-
-    def _cl2_next_incomplete(self) -> None:
-        """Push the first incomplete domain's requests (in goal order, so the last pops first)
-        or its booking slots, unless that domain still has informs pending."""
-        for d in self._domains:
-            g: _Cl2DomainGoal = self._goals[d]  # type: ignore[assignment]
-            unknown = [s for s, v in g.reqt.items() if v is None]
-            if unknown:
-                if "name" in unknown:
-                    unknown = ["name"]
-                if not self._pending_info(d) and not self._pending(_REQUEST[d]):
-                    diaact = _REQUEST[d]
-                    for slot in unknown:
-                        self._push(diaact, slot, "?")
-                return
-            if g.needs_book and not g.booked:
-                if not self._pending(_INFORM[d]):
-                    diaact = _INFORM[d]
-                    for slot, value in (g.fb or g.book).items():
-                        self._push(diaact, slot, value)
-                return
+        gave_up = self._refuse_book(domain, g, g.fb)
+        g.fb = {}
+        return gave_up
 
     # --- the stack ----------------------------------------------------------------------------
 
@@ -1329,10 +1232,10 @@ class Convlab2AgendaUser(AgendaUser):
             domain, _, intent = diaact.partition("-")
             push_num = self._push_num
             items = []
-            if intent == "inform" and top[1] in _CL2_BOOK_SLOTS:
+            if intent == "inform" and top[1] in _CONVLAB_BOOK_SLOTS:
                 for _ in range(push_num or self.config.book_initiative):
                     items.append(stack.pop())
-                    if not stack or stack[-1][0] != diaact or stack[-1][1] not in _CL2_BOOK_SLOTS:
+                    if not stack or stack[-1][0] != diaact or stack[-1][1] not in _CONVLAB_BOOK_SLOTS:
                         break
             else:
                 n = push_num
