@@ -318,12 +318,17 @@ class Evaluator:
                     self._cl2_bad += 1
 
     def _cl2_counts(self) -> tuple[int, int, int]:
+        return self._convlab_counts(self._cl2_bad, goal_domains_only=True)
+
+    def _convlab_counts(self, fp: int, goal_domains_only: bool) -> tuple[int, int, int]:
+        """(TP, FN, FP) as the ConvLab evaluators count: FP is ``fp`` plus the informed slots
+        spelt alike as abbreviation and full name that the goal neither requests nor
+        constrains (``goal_domains_only``: a spec domain outside goal.domains has no goal)."""
         tp, fn = self._reqt_counts()
-        fp = self._cl2_bad
         spec = self.goal.spec
         domains = self.goal.domains
         for d, slots in self.informed.items():
-            g = spec[d] if d in domains else None
+            g = spec.get(d) if not goal_domains_only or d in domains else None
             reqt = g["reqt"] if g else ()
             info = g["info"] if g else {}
             for s in slots & _CONVLAB_FP_SLOTS[d]:
@@ -485,17 +490,7 @@ class Evaluator:
         return self._convlab_book_scores(_PAPER_UNSCORED)
 
     def _paper_counts(self) -> tuple[int, int, int]:
-        tp, fn = self._reqt_counts()
-        fp = 0
-        spec = self.goal.spec
-        for d, slots in self.informed.items():
-            g = spec.get(d)
-            reqt = g["reqt"] if g else ()
-            info = g["info"] if g else {}
-            for s in slots & _CONVLAB_FP_SLOTS[d]:
-                if s not in reqt and s not in info:
-                    fp += 1
-        return tp, fn, fp
+        return self._convlab_counts(0, goal_domains_only=False)
 
     def _paper_inform_f1(self) -> tuple[float | None, float | None, float | None]:
         tp, fn, fp = self._paper_counts()

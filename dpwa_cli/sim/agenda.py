@@ -709,6 +709,29 @@ class _ConvlabUser(AgendaUser):
         self._book_slots = {d: _CONVLAB_BOOK_SLOTS for d in USR_DA}
         self._match = _ValueMatcher(db)
 
+    def _last_goal_domain(self, acts: list[tuple[str, str, list[tuple[str, str]]]],
+                          current: str | None) -> str | None:
+        """The last goal domain a system act names (``current`` if none)."""
+        goals = self._goals
+        for domain, _, _ in acts:
+            if domain in goals:
+                current = domain
+        return current
+
+    def _refused(self, acts: list[tuple[str, str, list[tuple[str, str]]]],
+                 book_domain: str | None) -> bool:
+        """A system act's refusals first: each NoOffer for its goal domain, each NoBook (any
+        key) for ``book_domain``; True when one ends the dialogue."""
+        goals = self._goals
+        for domain, intent, _ in acts:
+            if intent == "nooffer":
+                if domain in goals and self._nooffer(domain):
+                    return True
+            elif intent == "nobook":
+                if book_domain in goals and self._nobook(book_domain):
+                    return True
+        return False
+
     def _refuse_info(self, domain: str, g: _DomainGoal, failed: dict[str, str] | None) -> bool:
         """NoOffer: say the real info where the unused ``failed`` info differs, else give up
         (True) if the domain has requests."""
@@ -789,16 +812,9 @@ class PaperAgendaUser(_ConvlabUser):
     def _react(self, acts: list[tuple[str, str, list[tuple[str, str]]]]) -> bool:
         """Apply one system act as the paper's user does; True when it gives up."""
         goals = self._goals
-        for domain, _, _ in acts:
-            if domain in goals:
-                self._sys_domain = domain
-        for domain, intent, _ in acts:  # first pass: refusals
-            if intent == "nooffer":
-                if domain in goals and self._paper_nooffer(domain):
-                    return True
-            elif intent == "nobook":
-                if self._sys_domain in goals and self._paper_nobook(self._sys_domain):
-                    return True
+        self._sys_domain = self._last_goal_domain(acts, self._sys_domain)
+        if self._refused(acts, self._sys_domain):
+            return True
         match = self._match
         for domain, intent, slots in acts:
             if intent == "nooffer" or intent == "nobook" or domain == "general":
@@ -867,12 +883,12 @@ class PaperAgendaUser(_ConvlabUser):
         self._remove(_REQUEST[domain], slot)
         g.reqt[slot] = value
 
-    def _paper_nooffer(self, domain: str) -> bool:
+    def _nooffer(self, domain: str) -> bool:
         """No entity: say the real info where the active fail_info differs, else give up."""
         g = self._goals[domain]
         return self._refuse_info(domain, g, g.want_info if g.fail_info else None)
 
-    def _paper_nobook(self, domain: str) -> bool:
+    def _nobook(self, domain: str) -> bool:
         """Booking refused: say the real booking where the active fail_book differs, else give
         up."""
         g = self._goals[domain]
@@ -1063,16 +1079,9 @@ class Convlab2AgendaUser(_ConvlabUser):
     def _react(self, acts: list[tuple[str, str, list[tuple[str, str]]]]) -> bool:
         """Apply one system act; True when the user gives up (the stack is then just bye)."""
         goals = self._goals
-        for domain, _, _ in acts:
-            if domain in goals:
-                self.cur_domain = domain
-        for domain, intent, _ in acts:  # first pass: refusals
-            if intent == "nooffer":
-                if domain in goals and self._cl2_nooffer(domain):
-                    return True
-            elif intent == "nobook":
-                if self.cur_domain in goals and self._cl2_nobook(self.cur_domain):
-                    return True
+        self.cur_domain = self._last_goal_domain(acts, self.cur_domain)
+        if self._refused(acts, self.cur_domain):
+            return True
         for domain, intent, slots in acts:
             if intent == "nooffer" or intent == "nobook" or domain == "general":
                 continue
@@ -1188,7 +1197,7 @@ class Convlab2AgendaUser(_ConvlabUser):
         self._remove(_REQUEST[domain], slot)
         g.reqt[slot] = None if value in _CL2_NOT_SURE else value
 
-    def _cl2_nooffer(self, domain: str) -> bool:
+    def _nooffer(self, domain: str) -> bool:
         """No entity: retire the unused fail_info, else give up (True) if the domain has
         requests."""
         g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
@@ -1196,7 +1205,7 @@ class Convlab2AgendaUser(_ConvlabUser):
         g.fi = {}
         return gave_up
 
-    def _cl2_nobook(self, domain: str) -> bool:
+    def _nobook(self, domain: str) -> bool:
         """Booking refused: retire the unused fail_book, else give up (True) if the domain
         books."""
         g: _Cl2DomainGoal = self._goals[domain]  # type: ignore[assignment]
