@@ -3,34 +3,17 @@ and hospital/police acts, on a hand-made DB."""
 
 from __future__ import annotations
 
-import pytest
-
-from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.dst import (
-    RuleDST,
-    ValueNormalizer,
     copy_state,
     is_same_reference,
     resolve_same,
 )
 from dpwa_cli.multiwoz.state import active_indices
+from tests.helpers import NONE, db_fixtures, world_tables
 
 TABLES = {
     "attraction": [{"name": "museum one", "area": "west", "type": "museum"}],
-    "hospital": [
-        {"department": "cardiology", "phone": "01223000003", "address": "hills rd , cambridge",
-         "postcode": "cb20qq"},
-        {"department": "neurology", "phone": "01223000004", "address": "hills rd , cambridge",
-         "postcode": "cb20qq"},
-    ],
-    "hotel": [
-        {"name": "example house", "area": "east", "stars": "4", "pricerange": "moderate",
-         "type": "guesthouse"},
-        {"name": "east lodge", "area": "east", "stars": "4", "pricerange": "cheap",
-         "type": "guesthouse"},
-    ],
-    "police": [{"name": "Parkside Police Station", "phone": "01223358966",
-                "address": "Parkside, Cambridge", "postcode": "cb11jg"}],
+    **world_tables(),
     "restaurant": [
         {"name": "sesame restaurant and bar", "area": "centre", "food": "chinese",
          "pricerange": "expensive"},
@@ -41,17 +24,7 @@ TABLES = {
          "leaveAt": "05:00", "arriveBy": "05:20"},
     ],
 }
-NONE = [["none", "none"]]
-
-
-@pytest.fixture(scope="module")
-def db() -> Database:
-    return Database(TABLES, {"taxi_colors": ["black"], "taxi_types": ["toyota"]})
-
-
-@pytest.fixture(scope="module")
-def dst(db) -> RuleDST:
-    return RuleDST(ValueNormalizer.from_database(db), db)
+db, dst = db_fixtures(TABLES)
 
 
 def track(dst, *user_acts):

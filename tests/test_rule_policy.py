@@ -11,6 +11,7 @@ from dpwa_cli.multiwoz.actions import ActionVocab, delexicalise, reference_prefi
 from dpwa_cli.multiwoz.db import Database, booking_ref
 from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
 from dpwa_cli.sim.rule_policy import RulePolicy
+from tests.helpers import NONE, db_fixtures
 
 TABLES = {
     "attraction": [
@@ -44,17 +45,7 @@ TABLES = {
          "price": "4.40 pounds"},
     ],
 }
-NONE = [["none", "none"]]
-
-
-@pytest.fixture(scope="module")
-def db() -> Database:
-    return Database(TABLES, {"taxi_colors": ["black"], "taxi_types": ["toyota"]})
-
-
-@pytest.fixture(scope="module")
-def dst(db) -> RuleDST:
-    return RuleDST(ValueNormalizer.from_database(db), db)
+db, dst = db_fixtures(TABLES)
 
 
 def state_after(dst, *user_acts, system_acts=()):

@@ -14,26 +14,14 @@ import pytest
 from dpwa_cli.multiwoz.db import Database, booking_ref
 from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
 from dpwa_cli.sim.rule_policy import RulePolicy
+from tests.helpers import NONE, TAXI, db_fixtures, world_tables
 
 REPO = Path(__file__).resolve().parents[1]
 PEER = REPO.parent / "shared" / "peer"
 TABLES = {
     "attraction": [{"name": "museum one", "area": "west", "type": "museum",
                     "phone": "01223000010"}],
-    "hospital": [
-        {"department": "cardiology", "phone": "01223000003", "address": "hills rd , cambridge",
-         "postcode": "cb20qq"},
-        {"department": "neurology", "phone": "01223000004", "address": "hills rd , cambridge",
-         "postcode": "cb20qq"},
-    ],
-    "hotel": [
-        {"name": "example house", "area": "east", "stars": "4", "pricerange": "moderate",
-         "type": "guesthouse"},
-        {"name": "east lodge", "area": "east", "stars": "4", "pricerange": "cheap",
-         "type": "guesthouse"},
-    ],
-    "police": [{"name": "Parkside Police Station", "phone": "01223358966",
-                "address": "Parkside, Cambridge", "postcode": "cb11jg"}],
+    **world_tables(),
     "restaurant": [
         {"name": "pizza place", "area": "centre", "food": "italian", "pricerange": "cheap"},
         {"name": "pasta house", "area": "centre", "food": "italian", "pricerange": "cheap"},
@@ -45,18 +33,7 @@ TABLES = {
          "leaveAt": "09:30", "arriveBy": "09:50"},
     ],
 }
-TAXI = {"taxi_colors": ["black"], "taxi_types": ["toyota"]}
-NONE = [["none", "none"]]
-
-
-@pytest.fixture(scope="module")
-def db() -> Database:
-    return Database(TABLES, TAXI)
-
-
-@pytest.fixture(scope="module")
-def dst(db) -> RuleDST:
-    return RuleDST(ValueNormalizer.from_database(db), db)
+db, dst = db_fixtures(TABLES)
 
 
 def play(dst, policy, *user_acts):

@@ -18,9 +18,10 @@ from dpwa_cli.multiwoz.db import booking_ref
 from dpwa_cli.multiwoz.evaluator import Evaluator, partial_ratio
 from dpwa_cli.multiwoz.goals import Goal
 from dpwa_cli.sim.agenda import AgendaConfig, AgendaUser, Convlab2AgendaUser
-from dpwa_cli.sim.external import load_factory, play
+from dpwa_cli.sim.external import play
 from dpwa_cli.sim.session import DialogueSession, SessionConfig, episode_seeds
 from dpwa_cli.sim.world import WORLDS
+from tests.helpers import kept_random_state, quiet_agent, user_lockstep
 from tests.test_session import TABLES, _spec, tiny_db
 
 PEER = Path(__file__).resolve().parents[2] / "shared" / "peer"
@@ -341,26 +342,18 @@ def test_convlab2_rule_system_succeeds_in_the_convlab2_world(mirror_dir, monkeyp
     from dpwa_cli.multiwoz.goal_models import read_convlab_goal_model
 
     monkeypatch.chdir(tmp_path)  # ConvLab-2's tracker writes fuzzy_recognition.log here
-    state = random.getstate()
-    try:
-        with _cl2_importable(monkeypatch):
-            with contextlib.redirect_stdout(sys.stderr):
-                agent = load_factory("cl2_rule_agent:rule_agent", PEER)()
-            db = Database.load(mirror_dir / "db")
-            model = read_convlab_goal_model(mirror_dir / "goal_model_convlab2.json")
-            session = DialogueSession(db, None, None, model,
-                                      SessionConfig(world=WORLDS["convlab2"]))
-            out = play(agent, session, episode_seeds(20200202, 50))
-    finally:
-        random.setstate(state)
+    with kept_random_state(), _cl2_importable(monkeypatch):
+        agent = quiet_agent("cl2_rule_agent:rule_agent", PEER)
+        db = Database.load(mirror_dir / "db")
+        model = read_convlab_goal_model(mirror_dir / "goal_model_convlab2.json")
+        session = DialogueSession(db, None, None, model, SessionConfig(world=WORLDS["convlab2"]))
+        out = play(agent, session, episode_seeds(20200202, 50))
     assert out["success"] >= 0.9 and out["complete"] >= 0.9
 
 
 def _lockstep(cc, agent, n: int) -> tuple[int, list]:
-    """Play ``n`` dialogues of ConvLab-2's loop (its goal generator and user, ``agent`` live)
-    and let Convlab2AgendaUser answer every system act too, from the same goal, initial agenda
-    and random stream; (dialogues compared, first differences)."""
-    import numpy as np
+    """ConvLab-2's loop (its goal generator and user, ``agent`` live) with Convlab2AgendaUser
+    answering every system act too (:func:`tests.helpers.user_lockstep`)."""
     from convlab2.policy.rule.multiwoz.policy_agenda_multiwoz import UserPolicyAgendaMultiWoz
 
     from dpwa_cli.multiwoz.db import Database
@@ -369,53 +362,22 @@ def _lockstep(cc, agent, n: int) -> tuple[int, list]:
         theirs = UserPolicyAgendaMultiWoz()
     db = Database.load(PEER.parent / "multiwoz" / "db")
 
-    def low(act: dict) -> dict:
-        return {k: [[s, str(v).lower()] for s, v in p] for k, p in act.items()}
-
-    def predict(system_act: dict) -> tuple[dict, object]:
+    def step(system_act: dict | None) -> tuple[dict, bool, object]:
         before = random.getstate()
-        usr = cc.list_to_dict(theirs.predict(cc.dict_to_list(system_act)))
+        usr = cc.list_to_dict(theirs.predict(cc.dict_to_list(system_act or {})))
         after = random.getstate()
         random.setstate(before)
-        return usr, after
+        return usr, theirs.is_terminated(), after
 
-    diffs = []
-    random.seed(20200202)
-    seeds = [random.randint(1, 100000) for _ in range(n)]
-    for seed in seeds:
-        random.seed(seed)
-        np.random.seed(seed)
-        theirs.init_session()
-        g = theirs.goal
-        spec = {d: {"info": dict(g.domain_goals[d].get("info", {})),
-                    "reqt": list(g.domain_goals[d].get("reqt", {})),
-                    "book": dict(g.domain_goals[d].get("book", {})),
-                    "fail_info": dict(g.domain_goals[d].get("fail_info", {})),
-                    "fail_book": dict(g.domain_goals[d].get("fail_book", {}))} for d in g.domains}
-        ours = AgendaUser(db, CL2)
-        ours.reset(Goal(list(g.domains), spec), random.Random(0))
-        ours._stack = [(it["diaact"], it["slot"], str(it["value"]).lower())
-                       for it in theirs.agenda._Agenda__stack]
-        ours._rng = random
-        usr, after = predict({})
-        ours._turn, ours._push_num, ours.done, ours.cur_domain = 2, 0, False, None
-        ours._next_incomplete()
-        ours._finish_turn()
-        mine = ours._pop()
-        agent.reset()
-        for turn in range(40):
-            over = theirs.is_terminated()
-            if random.getstate() != after or low(mine) != low(usr) or ours.done != over:
-                diffs.append((seed, turn, mine, usr))
-                break
-            if over:
-                if ours.complete != bool(theirs.goal.task_complete()):
-                    diffs.append((seed, "complete"))
-                break
-            system_act = agent.respond({k: [list(p) for p in v] for k, v in usr.items()})
-            usr, after = predict(system_act)
-            mine = ours.respond(system_act)
-    return len(seeds), diffs
+    return user_lockstep(agent, n, theirs, step, lambda: AgendaUser(db, CL2), max_turns=40)
+
+
+def _with_cl2_agent(monkeypatch, tmp_path, factory: str, lockstep, n: int) -> tuple[int, list]:
+    """``lockstep(crosscheck_cl2, agent, n)`` with the judges' ``factory`` agent, in
+    ``tmp_path`` (ConvLab-2 writes logs there), the global random state kept."""
+    monkeypatch.chdir(tmp_path)
+    with kept_random_state(), _cl2_importable(monkeypatch) as cc:
+        return lockstep(cc, quiet_agent(f"cl2_rule_agent:{factory}", PEER), n)
 
 
 @pytest.mark.peer
@@ -423,16 +385,7 @@ def _lockstep(cc, agent, n: int) -> tuple[int, list]:
 @pytest.mark.parametrize("factory", ["rule_agent", "random_agent"])
 def test_convlab2_user_matches_convlab2s_user_act_for_act(mirror_dir, monkeypatch, tmp_path,
                                                           factory) -> None:
-    monkeypatch.chdir(tmp_path)
-    state = random.getstate()
-    try:
-        with _cl2_importable(monkeypatch) as cc:
-            with contextlib.redirect_stdout(sys.stderr):
-                agent = load_factory(f"cl2_rule_agent:{factory}", PEER)()
-            n, diffs = _lockstep(cc, agent, 40)
-    finally:
-        random.setstate(state)
-    assert n == 40 and diffs == []
+    assert _with_cl2_agent(monkeypatch, tmp_path, factory, _lockstep, 40) == (40, [])
 
 
 def _evaluator_lockstep(cc, agent, n: int) -> tuple[int, list]:
@@ -498,13 +451,4 @@ def _evaluator_lockstep(cc, agent, n: int) -> tuple[int, list]:
 @pytest.mark.parametrize("factory", ["rule_agent", "random_agent"])
 def test_convlab2_rules_score_as_convlab2s_evaluator(mirror_dir, monkeypatch, tmp_path,
                                                      factory) -> None:
-    monkeypatch.chdir(tmp_path)
-    state = random.getstate()
-    try:
-        with _cl2_importable(monkeypatch) as cc:
-            with contextlib.redirect_stdout(sys.stderr):
-                agent = load_factory(f"cl2_rule_agent:{factory}", PEER)()
-            n, diffs = _evaluator_lockstep(cc, agent, 60)
-    finally:
-        random.setstate(state)
-    assert n == 60 and diffs == []
+    assert _with_cl2_agent(monkeypatch, tmp_path, factory, _evaluator_lockstep, 60) == (60, [])

@@ -20,6 +20,7 @@ from dpwa_cli.sim.agenda import AgendaConfig, AgendaUser, PaperAgendaUser
 from dpwa_cli.sim.external import load_factory, play, play_episode
 from dpwa_cli.sim.session import DialogueSession, SessionConfig, episode_seeds
 from dpwa_cli.sim.world import WORLDS
+from tests.helpers import kept_random_state, quiet_agent, user_lockstep
 from tests.test_session import GOALS, TABLES, _spec, tiny_db
 
 PEER_CL1 = Path(__file__).resolve().parents[2] / "shared" / "peer" / "convlab1"
@@ -413,8 +414,7 @@ def test_paper_rule_system_completes_in_the_paper_world(mirror_dir, monkeypatch)
     from dpwa_cli.multiwoz.goal_models import read_convlab_goal_model
 
     with _cl1_importable(monkeypatch):
-        with contextlib.redirect_stdout(sys.stderr):
-            agent = load_factory("cl1_rule_agent:rule_agent", PEER_CL1)()
+        agent = quiet_agent("cl1_rule_agent:rule_agent", PEER_CL1)
         db = Database.load(mirror_dir / "db")
         model = read_convlab_goal_model(mirror_dir / "goal_model_convlab1.json")
         session = DialogueSession(db, None, None, model, SessionConfig(world=WORLDS["paper"]))
@@ -424,10 +424,8 @@ def test_paper_rule_system_completes_in_the_paper_world(mirror_dir, monkeypatch)
 
 
 def _lockstep(agent, n: int, db_dir: Path) -> tuple[int, list]:
-    """Play ``n`` dialogues of the paper's loop (its goal generator and user, ``agent`` live) and
-    let PaperAgendaUser answer every system act too, from the same goal, initial agenda and
-    random stream; (dialogues compared, first differences)."""
-    import numpy as np
+    """The paper's loop (its goal generator and user, ``agent`` live) with PaperAgendaUser
+    answering every system act too (:func:`tests.helpers.user_lockstep`)."""
     from convlab.modules.policy.user.multiwoz.policy_agenda_multiwoz import (
         UserPolicyAgendaMultiWoz,
     )
@@ -438,55 +436,16 @@ def _lockstep(agent, n: int, db_dir: Path) -> tuple[int, list]:
         paper = UserPolicyAgendaMultiWoz(max_goal_num=0)
     db = Database.load(db_dir).with_routes(False)
 
-    def low(act: dict) -> dict:
-        return {k: [[s, str(v).lower()] for s, v in p] for k, p in act.items()}
-
-    diffs = []
-    random.seed(20200202)
-    seeds = [random.randint(1, 100000) for _ in range(n)]
-    for seed in seeds:
-        random.seed(seed)
-        np.random.seed(seed)
-        paper.init_session()
-        g = paper.goal
-        spec = {d: {"info": dict(g.domain_goals[d].get("info", {})),
-                    "reqt": list(g.domain_goals[d].get("reqt", {})),
-                    "book": dict(g.domain_goals[d].get("book", {})),
-                    "fail_info": dict(g.domain_goals[d].get("fail_info", {})),
-                    "fail_book": dict(g.domain_goals[d].get("fail_book", {}))} for d in g.domains}
-        ours = AgendaUser(db, PAPER)
-        ours.reset(Goal(list(g.domains), spec), random.Random(0))
-        # the paper's initial agenda, then its opening turn
-        ours._stack = [(it["diaact"], it["slot"], str(it["value"]).lower())
-                       for it in paper.agenda._Agenda__stack]
-        ours._rng = random
+    def step(system_act: dict | None) -> tuple[dict, bool, object]:
         before = random.getstate()
-        usr, over, _ = paper.predict(None, "null")
+        sys_in = "null" if system_act is None else {k: [list(p) for p in v]
+                                                    for k, v in system_act.items()}
+        usr, over, _ = paper.predict(None, sys_in)
         after = random.getstate()
         random.setstate(before)
-        ours._turn, ours._push_num, ours.done = 2, 0, False
-        ours._next_incomplete()
-        ours._finish_turn()
-        mine = ours._pop()
-        agent.reset()
-        turn = 0
-        while True:
-            if random.getstate() != after or low(mine) != low(usr) or ours.done != over:
-                diffs.append((seed, turn, mine, usr))
-                break
-            if over:
-                if ours.complete != bool(paper.goal.task_complete()):
-                    diffs.append((seed, "complete"))
-                break
-            system_act = agent.respond({k: [list(p) for p in v] for k, v in usr.items()})
-            before = random.getstate()
-            usr, over, _ = paper.predict(None, {k: [list(p) for p in v]
-                                                for k, v in system_act.items()})
-            after = random.getstate()
-            random.setstate(before)
-            mine = ours.respond(system_act)
-            turn += 1
-    return len(seeds), diffs
+        return usr, over, after
+
+    return user_lockstep(agent, n, paper, step, lambda: AgendaUser(db, PAPER))
 
 
 @pytest.mark.peer
@@ -494,12 +453,7 @@ def _lockstep(agent, n: int, db_dir: Path) -> tuple[int, list]:
 @pytest.mark.parametrize("factory", ["rule_agent", "random_agent"])
 def test_paper_user_matches_the_papers_user_act_for_act(mirror_dir, monkeypatch,
                                                         factory) -> None:
-    state = random.getstate()
-    try:
-        with _cl1_importable(monkeypatch):
-            with contextlib.redirect_stdout(sys.stderr):
-                agent = load_factory(f"cl1_rule_agent:{factory}", PEER_CL1)()
-            n, diffs = _lockstep(agent, 40, mirror_dir / "db")
-    finally:
-        random.setstate(state)
+    with kept_random_state(), _cl1_importable(monkeypatch):
+        agent = quiet_agent(f"cl1_rule_agent:{factory}", PEER_CL1)
+        n, diffs = _lockstep(agent, 40, mirror_dir / "db")
     assert n == 40 and diffs == []

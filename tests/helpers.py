@@ -1,0 +1,156 @@
+"""Helpers shared by several test modules, so that no test module imports another: the
+hand-made DBs' common tables and fixtures, and the lockstep comparisons with the real ConvLab
+users (tests marked ``peer``)."""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import random
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from dpwa_cli.multiwoz.db import Database
+from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
+from dpwa_cli.sim.external import load_factory
+
+NONE = [["none", "none"]]
+TAXI = {"taxi_colors": ["black"], "taxi_types": ["toyota"]}
+_WORLD_TABLES: dict[str, list[dict[str, str]]] = {
+    "hospital": [
+        {"department": "cardiology", "phone": "01223000003", "address": "hills rd , cambridge",
+         "postcode": "cb20qq"},
+        {"department": "neurology", "phone": "01223000004", "address": "hills rd , cambridge",
+         "postcode": "cb20qq"},
+    ],
+    "hotel": [
+        {"name": "example house", "area": "east", "stars": "4", "pricerange": "moderate",
+         "type": "guesthouse"},
+        {"name": "east lodge", "area": "east", "stars": "4", "pricerange": "cheap",
+         "type": "guesthouse"},
+    ],
+    "police": [{"name": "Parkside Police Station", "phone": "01223358966",
+                "address": "Parkside, Cambridge", "postcode": "cb11jg"}],
+}
+
+
+def world_tables() -> dict[str, list[dict[str, str]]]:
+    """A fresh copy of the hospital, hotel and police tables of the worlds' hand-made DBs (two
+    departments, two east guesthouses that differ in price, one police station)."""
+    return copy.deepcopy(_WORLD_TABLES)
+
+
+def db_fixtures(tables: dict, taxi: dict = TAXI):
+    """Module-scoped fixtures ``db`` (a Database of ``tables``) and ``dst`` (a RuleDST on it);
+    a module binds them with ``db, dst = db_fixtures(TABLES)``."""
+
+    @pytest.fixture(scope="module", name="db")
+    def db_fixture() -> Database:
+        return Database(tables, taxi)
+
+    @pytest.fixture(scope="module", name="dst")
+    def dst_fixture(db: Database) -> RuleDST:
+        return RuleDST(ValueNormalizer.from_database(db), db)
+
+    return db_fixture, dst_fixture
+
+
+# --- lockstep runs against the real ConvLab code (marker ``peer``) ------------------------------
+
+@contextlib.contextmanager
+def kept_random_state() -> Iterator[None]:
+    """Restore the global ``random`` state afterwards (the ConvLab loops draw from it)."""
+    state = random.getstate()
+    try:
+        yield
+    finally:
+        random.setstate(state)
+
+
+def quiet_agent(spec: str, path: Path):
+    """The agent a judge factory ``module:function`` under ``path`` builds, its prints on
+    stderr."""
+    with contextlib.redirect_stdout(sys.stderr):
+        return load_factory(spec, path)()
+
+
+def lockstep_seeds(n: int) -> list[int]:
+    """The ``n`` dialogue seeds of the lockstep runs (drawn from ``random`` seeded 20200202)."""
+    random.seed(20200202)
+    return [random.randint(1, 100000) for _ in range(n)]
+
+
+def lower_values(act: dict) -> dict:
+    """``act`` with lower-cased string values, as the lockstep runs compare acts."""
+    return {k: [[s, str(v).lower()] for s, v in p] for k, p in act.items()}
+
+
+def convlab_goal_spec(goal) -> dict:
+    """Our goal spec of a ConvLab user's goal object (its ``domains`` and ``domain_goals``)."""
+    return {d: {"info": dict(goal.domain_goals[d].get("info", {})),
+                "reqt": list(goal.domain_goals[d].get("reqt", {})),
+                "book": dict(goal.domain_goals[d].get("book", {})),
+                "fail_info": dict(goal.domain_goals[d].get("fail_info", {})),
+                "fail_book": dict(goal.domain_goals[d].get("fail_book", {}))}
+            for d in goal.domains}
+
+
+def agenda_items(agenda) -> list[tuple[str, str, str]]:
+    """A ConvLab user's agenda stack as our user's ``(diaact, slot, value)`` items."""
+    return [(it["diaact"], it["slot"], str(it["value"]).lower())
+            for it in agenda._Agenda__stack]
+
+
+def opening_from(ours, stack: list[tuple[str, str, str]]) -> dict:
+    """Make ``ours`` (an AgendaUser after reset) open as the ConvLab user did from ``stack``, its
+    initial agenda, drawing from the global ``random``; return our opening act."""
+    ours._stack = list(stack)
+    ours._rng = random
+    ours._turn, ours._push_num, ours.done, ours.cur_domain = 2, 0, False, None
+    ours._next_incomplete()
+    ours._finish_turn()
+    return ours._pop()
+
+
+def user_lockstep(agent, n: int, theirs, their_step, new_user,
+                  max_turns: int | None = None) -> tuple[int, list]:
+    """Play ``n`` dialogues of a ConvLab loop (``theirs``: its agenda user with its goal
+    generator, ``agent`` live) and let our user (``new_user()``) answer every system act too,
+    from the same goal, initial agenda and random stream; (dialogues compared, first
+    differences). ``their_step(system_act or None)`` -> (their user act, over, the random state
+    after their step), the global random state left as it was before it."""
+    import numpy as np
+
+    from dpwa_cli.multiwoz.goals import Goal
+
+    diffs: list = []
+    seeds = lockstep_seeds(n)
+    for seed in seeds:
+        random.seed(seed)
+        np.random.seed(seed)
+        theirs.init_session()
+        g = theirs.goal
+        ours = new_user()
+        ours.reset(Goal(list(g.domains), convlab_goal_spec(g)), random.Random(0))
+        stack = agenda_items(theirs.agenda)  # their initial agenda, then their opening turn
+        usr, over, after = their_step(None)
+        mine = opening_from(ours, stack)
+        agent.reset()
+        turn = 0
+        while max_turns is None or turn < max_turns:
+            if (random.getstate() != after or lower_values(mine) != lower_values(usr)
+                    or ours.done != over):
+                diffs.append((seed, turn, mine, usr))
+                break
+            if over:
+                if ours.complete != bool(theirs.goal.task_complete()):
+                    diffs.append((seed, "complete"))
+                break
+            system_act = agent.respond({k: [list(p) for p in v] for k, v in usr.items()})
+            usr, over, after = their_step(system_act)
+            mine = ours.respond(system_act)
+            turn += 1
+    return len(seeds), diffs
