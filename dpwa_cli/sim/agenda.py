@@ -53,7 +53,7 @@ from dpwa_cli.multiwoz.ontology import (
 )
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Iterator
 
     from dpwa_cli.multiwoz.db import Database
     from dpwa_cli.multiwoz.goals import Goal
@@ -301,24 +301,13 @@ class AgendaUser:
         if not isinstance(act, dict):
             self.malformed += 1
             return out
-        for key, pairs in act.items():
-            parsed = _IN_KEYS.get(key)
-            if parsed is None or not isinstance(pairs, (list, tuple)):
-                self.malformed += 1
-                continue
+        for parsed, pairs in self._act_keys(act):
             domain, intent = parsed
             if domain == "general":
                 out.append((domain, intent, []))
                 continue
             slots: list[tuple[str, str]] = []
-            for pair in pairs:
-                if not isinstance(pair, (list, tuple)) or len(pair) != 2:
-                    self.malformed += 1
-                    continue
-                abbr, value = pair
-                if not isinstance(abbr, str) or not isinstance(value, str):
-                    self.malformed += 1
-                    continue
+            for abbr, value in self._act_pairs(pairs):
                 full = _IN_SLOTS.get((domain, abbr), 0)
                 if full == 0:
                     self.malformed += 1
@@ -329,6 +318,27 @@ class AgendaUser:
             if slots:  # a slot-less non-general act is invisible to the user (REFERENCE §4.3)
                 out.append((domain, intent, slots))
         return out
+
+    def _act_keys(self, act: dict) -> Iterator[tuple[tuple[str, str], list | tuple]]:
+        """((domain, intent), pairs) of each known act key with a pair list; others counted."""
+        for key, pairs in act.items():
+            parsed = _IN_KEYS.get(key)
+            if parsed is None or not isinstance(pairs, (list, tuple)):
+                self.malformed += 1
+                continue
+            yield parsed, pairs
+
+    def _act_pairs(self, pairs: list | tuple) -> Iterator[tuple[str, str]]:
+        """The well-formed ``[abbreviation, value]`` string pairs; others counted."""
+        for pair in pairs:
+            if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+                self.malformed += 1
+                continue
+            abbr, value = pair
+            if not isinstance(abbr, str) or not isinstance(value, str):
+                self.malformed += 1
+                continue
+            yield abbr, value
 
     # --- reaction -------------------------------------------------------------------------
 
@@ -1034,23 +1044,12 @@ class Convlab2AgendaUser(_ConvlabUser):
             return []
         groups: dict[tuple[str, str], list[tuple[str, str]]] = {}
         match = self._match
-        for key, pairs in act.items():
-            parsed = _IN_KEYS.get(key)
-            if parsed is None or not isinstance(pairs, (list, tuple)):
-                self.malformed += 1
-                continue
+        for parsed, pairs in self._act_keys(act):
             domain, intent = parsed
             if domain == "general":
                 groups.setdefault(parsed, [])
                 continue
-            for pair in pairs or ((_NONE, _NONE),):
-                if not isinstance(pair, (list, tuple)) or len(pair) != 2:
-                    self.malformed += 1
-                    continue
-                abbr, value = pair
-                if not isinstance(abbr, str) or not isinstance(value, str):
-                    self.malformed += 1
-                    continue
+            for abbr, value in self._act_pairs(pairs or ((_NONE, _NONE),)):
                 if abbr == "Choice" and value.strip().lower() in _CL2_NO_CHOICE:
                     groups.setdefault((domain, "nooffer"), []).append((_NONE, _NONE))
                     continue
