@@ -154,3 +154,17 @@ def user_lockstep(agent, n: int, theirs, their_step, new_user,
             mine = ours.respond(system_act)
             turn += 1
     return len(seeds), diffs
+
+
+def play_in_world(agent, mirror_dir: Path, world: str, goal_model: str, n: int = 50) -> dict:
+    """:func:`dpwa_cli.sim.external.play` of ``agent`` for ``n`` dialogues in ``world`` on the
+    mirror's DB, goals from its ConvLab goal model file ``goal_model``."""
+    from dpwa_cli.multiwoz.goal_models import read_convlab_goal_model
+    from dpwa_cli.sim.external import play
+    from dpwa_cli.sim.session import DialogueSession, SessionConfig, episode_seeds
+    from dpwa_cli.sim.world import WORLDS
+
+    db = Database.load(mirror_dir / "db")
+    model = read_convlab_goal_model(mirror_dir / goal_model)
+    session = DialogueSession(db, None, None, model, SessionConfig(world=WORLDS[world]))
+    return play(agent, session, episode_seeds(20200202, n))

@@ -18,10 +18,9 @@ from dpwa_cli.multiwoz.db import booking_ref
 from dpwa_cli.multiwoz.evaluator import Evaluator, partial_ratio
 from dpwa_cli.multiwoz.goals import Goal
 from dpwa_cli.sim.agenda import AgendaConfig, AgendaUser, Convlab2AgendaUser
-from dpwa_cli.sim.external import play
-from dpwa_cli.sim.session import DialogueSession, SessionConfig, episode_seeds
+from dpwa_cli.sim.session import DialogueSession, SessionConfig
 from dpwa_cli.sim.world import WORLDS
-from tests.helpers import kept_random_state, quiet_agent, user_lockstep
+from tests.helpers import kept_random_state, play_in_world, quiet_agent, user_lockstep
 from tests.test_session import TABLES, _spec, tiny_db
 
 PEER = Path(__file__).resolve().parents[2] / "shared" / "peer"
@@ -338,16 +337,10 @@ def _cl2_importable(monkeypatch):
 @pytest.mark.mirror
 def test_convlab2_rule_system_succeeds_in_the_convlab2_world(mirror_dir, monkeypatch,
                                                              tmp_path) -> None:
-    from dpwa_cli.multiwoz.db import Database
-    from dpwa_cli.multiwoz.goal_models import read_convlab_goal_model
-
     monkeypatch.chdir(tmp_path)  # ConvLab-2's tracker writes fuzzy_recognition.log here
     with kept_random_state(), _cl2_importable(monkeypatch):
         agent = quiet_agent("cl2_rule_agent:rule_agent", PEER)
-        db = Database.load(mirror_dir / "db")
-        model = read_convlab_goal_model(mirror_dir / "goal_model_convlab2.json")
-        session = DialogueSession(db, None, None, model, SessionConfig(world=WORLDS["convlab2"]))
-        out = play(agent, session, episode_seeds(20200202, 50))
+        out = play_in_world(agent, mirror_dir, "convlab2", "goal_model_convlab2.json")
     assert out["success"] >= 0.9 and out["complete"] >= 0.9
 
 

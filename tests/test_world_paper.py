@@ -18,9 +18,9 @@ from dpwa_cli.multiwoz.evaluator import Evaluator
 from dpwa_cli.multiwoz.goals import Goal
 from dpwa_cli.sim.agenda import AgendaConfig, AgendaUser, PaperAgendaUser
 from dpwa_cli.sim.external import load_factory, play, play_episode
-from dpwa_cli.sim.session import DialogueSession, SessionConfig, episode_seeds
+from dpwa_cli.sim.session import DialogueSession, SessionConfig
 from dpwa_cli.sim.world import WORLDS
-from tests.helpers import kept_random_state, quiet_agent, user_lockstep
+from tests.helpers import kept_random_state, play_in_world, quiet_agent, user_lockstep
 from tests.test_session import GOALS, TABLES, _spec, tiny_db
 
 PEER_CL1 = Path(__file__).resolve().parents[2] / "shared" / "peer" / "convlab1"
@@ -410,15 +410,9 @@ def _cl1_importable(monkeypatch):
 @pytest.mark.peer
 @pytest.mark.mirror
 def test_paper_rule_system_completes_in_the_paper_world(mirror_dir, monkeypatch) -> None:
-    from dpwa_cli.multiwoz.db import Database
-    from dpwa_cli.multiwoz.goal_models import read_convlab_goal_model
-
     with _cl1_importable(monkeypatch):
         agent = quiet_agent("cl1_rule_agent:rule_agent", PEER_CL1)
-        db = Database.load(mirror_dir / "db")
-        model = read_convlab_goal_model(mirror_dir / "goal_model_convlab1.json")
-        session = DialogueSession(db, None, None, model, SessionConfig(world=WORLDS["paper"]))
-        out = play(agent, session, episode_seeds(20200202, 50))
+        out = play_in_world(agent, mirror_dir, "paper", "goal_model_convlab1.json")
     assert out["complete"] >= 0.95 and out["success"] >= 0.9
     assert out["capped"] == 0.0
 
