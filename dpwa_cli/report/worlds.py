@@ -167,7 +167,9 @@ def worlds_table(evals: Mapping[str, Mapping], judges: Mapping[str, Mapping]) ->
                      "harnesses in `../shared/peer` running the paper's ConvLab-1 code and "
                      "ConvLab-2; mean ± std over the seeds judged (their count in brackets). "
                      "ConvLab-1's *complete* is what the paper reports as success, *strict* its "
-                     f"strict evaluator. \"{NOT_JUDGED}\": not judged.")
+                     f"strict evaluator. \"{NOT_JUDGED}\": not judged. The judges draw their own "
+                     "goals over all domains, so the transfer pairs (trained and evaluated on Hotel "
+                     "goals here) meet goals they never trained on.")
     else:
         notes.append("No judge results (`reports/judges.json`, written by `benchmarks/judge.py`) "
                      "yet: no judge columns.")
