@@ -469,10 +469,13 @@ def evaluate(
     seeds: Annotated[str | None, typer.Option(
         help="Ad hoc: evaluate only these seeds and print (writes nothing).")] = None,
     params: ParamsOpt = Path("params.yaml"),
+    world: Annotated[WorldName | None, typer.Option(
+        help="Show this world's evaluation (default: the home world, train.world, with a "
+             "summary row per world).")] = None,
 ) -> None:
     """Each seed's best policy on fresh dialogues: runs `dvc repro --single-item evaluate@<pair>`
     (cached when up to date; never trains) and prints metrics/eval/<pair>.json as seeds and
-    mean ± std."""
+    mean ± std (in every world of evaluate.worlds; --world selects one)."""
     pair = _pair(agent, reward)
     if seeds is not None:
         from stages import evaluate as stage
@@ -486,7 +489,22 @@ def evaluate(
                             f"{_value(agent)} --reward {_value(reward)}`)")
         dvc_repro(f"evaluate@{pair}", root, single_item=True)  # a look-up: never trains
         result = _read_json(root / "metrics/eval" / f"{pair}.json")
+    if world is not None:
+        result = select_world(result, _value(world))
     _print_wide(eval_table(result))
+
+
+def select_world(result: dict, world: str) -> dict:
+    """An evaluation result with one world's per-seed values and mean ± std at the top level."""
+    worlds = result.get("worlds") or {}
+    if world not in worlds:
+        have = ", ".join(worlds) or "none (evaluated before per-world evaluation)"
+        raise DpwaError(f"--world {world}: not in this evaluation (worlds: {have}; "
+                        "see evaluate.worlds in params.yaml)")
+    chosen = worlds[world]
+    return {**result, "pair": f"{result.get('pair')} ({world} world)", "worlds": {},
+            "per_seed": chosen.get("per_seed"), "mean": chosen.get("mean"),
+            "std": chosen.get("std")}
 
 
 @app.command()

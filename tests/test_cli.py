@@ -344,3 +344,23 @@ def test_simulate_an_external_agent_in_a_world(workdir: Path, tmp_path: Path) ->
                     "MODULE:FACTORY")
     _one_line_error(runner.invoke(app, ["simulate", "--agent", "nowhere:make", *goals]),
                     "cannot import module 'nowhere'")
+
+
+def test_evaluate_world_selects_one_world() -> None:
+    """`dpwa evaluate --world W` shows that world's seeds and mean; an absent world is named."""
+    import pytest
+
+    from dpwa_cli.cli import select_world
+    from dpwa_cli.errors import DpwaError
+
+    result = {"pair": "ppo-human", "per_seed": {"0": {"success": 0.7}},
+              "mean": {"success": 0.7}, "std": {"success": 0.0},
+              "worlds": {"paper": {"per_seed": {"0": {"success": 0.7}}, "mean": {"success": 0.7},
+                                   "std": {"success": 0.0}},
+                         "convlab2": {"per_seed": {"0": {"success": 0.57}},
+                                      "mean": {"success": 0.57}, "std": {"success": 0.0}}}}
+    chosen = select_world(result, "convlab2")
+    assert chosen["mean"]["success"] == 0.57 and chosen["per_seed"]["0"]["success"] == 0.57
+    assert chosen["pair"] == "ppo-human (convlab2 world)"
+    with pytest.raises(DpwaError, match="--world convlab2: not in this evaluation"):
+        select_world({"pair": "x", "worlds": {"paper": {}}}, "convlab2")
