@@ -17,13 +17,11 @@ from typing import Any
 
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.ontology import DOMAINS
+from dpwa_cli.sim.world import GOAL_MODEL_CHOICES, WORLD_NAMES
 
 #: learned reward models the pipeline builds (stages/reward.py NAMES)
 REWARD_NAMES = tuple(f"gan-{e}-{v}" for e in ("vae", "ae") for v in ("full", "fullfactored",
                                                                        "nohotel"))
-#: simulated worlds and goal models (dpwa_cli.sim.world; not imported: dpwa_cli.sim loads gymnasium)
-WORLD_NAMES = ("paper", "convlab2")
-GOAL_MODEL_NAMES = ("convlab1", "convlab2", "corpus")
 #: the raw MultiWOZ files a split may name (dpwa_cli.data.splits.SPLIT_FILES)
 SPLIT_FILES = ("train.json.zip", "val.json.zip", "test.json.zip")
 
@@ -197,7 +195,7 @@ SCHEMA: dict[str, Any] = {
              "split_maps": SplitMaps()},
     "vocab": {"size": POS, "recipe": Choice(("reference", "frequency")),
               "counts": Choice(("train", "da_slot_cnt"))},
-    "goals": {"model": Choice(("world", *GOAL_MODEL_NAMES))},
+    "goals": {"model": Choice(GOAL_MODEL_CHOICES)},
     "autoencoder": {"hidden": POS, "latent": POS, "lr": RATE, "epochs": POS, "batch_size": POS,
                     "l2": Num(0)},
     "reward": {"noise_dim": POS, "gen_hidden": POS, "gen_action_hidden": POS,

@@ -175,7 +175,7 @@ def test_schema_choices_match_the_library() -> None:
     from stages.reward import NAMES
 
     assert params_schema.WORLD_NAMES == WORLD_NAMES
-    assert params_schema.GOAL_MODEL_NAMES == GOAL_MODEL_NAMES
+    assert SCHEMA["goals"]["model"].options == ("world", *GOAL_MODEL_NAMES)
     assert SCHEMA["train"]["executor"].options == EXECUTORS
     assert SCHEMA["vocab"]["recipe"].options == RECIPES
     assert SCHEMA["reward"]["optimizer"].options == OPTIMIZERS

@@ -23,9 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.multiwoz.goal_models import GOAL_MODEL_NAMES
 
 WORLD_NAMES: tuple[str, ...] = ("paper", "convlab2")
-GOAL_MODEL_NAMES: tuple[str, ...] = ("convlab1", "convlab2", "corpus")
 #: values of the goals.model param: a goal model name, or "world" (each world's own)
 GOAL_MODEL_CHOICES: tuple[str, ...] = ("world", *GOAL_MODEL_NAMES)
 
@@ -53,7 +53,7 @@ WORLDS: dict[str, World] = {
 }
 
 
-def get_world(name: object, key: str = "sim.world") -> World:
+def get_world(name: object, key: str = "world") -> World:
     """The world called ``name``; DpwaError naming ``key`` for anything else."""
     world = WORLDS.get(name) if isinstance(name, str) else None
     if world is None:
