@@ -44,10 +44,11 @@ def eval_worlds(p: dict) -> list[str]:
     return [home] + [w for w in others if w != home]
 
 
-def _with_worlds(home: dict, by_world: dict[str, dict]) -> dict:
-    """The home world's numbers at the top level (what tables compare with the paper), every
-    world's under ``worlds``."""
-    return {**home, "worlds": by_world}
+def _with_worlds(head: dict, by_world: dict[str, dict]) -> dict:
+    """``head`` with the home (first) world's numbers at the top level, what the tables compare
+    with the paper, and every world's under ``worlds``."""
+    home = next(iter(by_world))
+    return {**head, "world": home, **by_world[home], "worlds": by_world}
 
 
 def evaluate_pair(p: dict, pair: str, seeds: list[int] | None = None,
@@ -67,11 +68,9 @@ def evaluate_pair(p: dict, pair: str, seeds: list[int] | None = None,
         per_seed = {str(j.seed): r for j, r in zip(jobs, results, strict=True)}
         mean, std = summarise(per_seed)
         by_world[world] = {"per_seed": per_seed, "mean": mean, "std": std}
-    home = next(iter(by_world))
     return _with_worlds({"pair": pair, "agent": spec.agent, "reward": spec.reward,
                          "frames": params.get(p, "train.frames", kind=int),
-                         "seeds": [j.seed for j in base], **ctx, "world": home,
-                         **by_world[home]}, by_world)
+                         "seeds": [j.seed for j in base], **ctx}, by_world)
 
 
 def evaluate_baseline(p: dict, name: str) -> dict:
@@ -81,9 +80,8 @@ def evaluate_baseline(p: dict, name: str) -> dict:
     ctx = context(p)
     by_world = {w: _baseline_in(p, name, w, final_eval_seeds(ctx["dialogues"]))
                 for w in eval_worlds(p)}
-    home = next(iter(by_world))
     return _with_worlds({"pair": name, "agent": name, "reward": None, "frames": 0,
-                         "seeds": [0], **ctx, "world": home, **by_world[home]}, by_world)
+                         "seeds": [0], **ctx}, by_world)
 
 
 def _baseline_in(p: dict, name: str, world: str, eval_seeds: tuple[int, ...]) -> dict:

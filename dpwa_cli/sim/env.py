@@ -175,7 +175,7 @@ class MultiWozEnv(gym.Env[np.ndarray, int]):
                                           world=world)
         elif world is not None:
             resources = SimResources.build(resources.db, resources.vocab, resources.goals,
-                                           world=world)
+                                           normalizer=resources.normalizer, world=world)
         self.resources = resources
         self.success_criterion = check_criterion(success_criterion)
         self.max_turn = int(max_turn)
