@@ -168,3 +168,21 @@ def play_in_world(agent, mirror_dir: Path, world: str, goal_model: str, n: int =
     model = read_convlab_goal_model(mirror_dir / goal_model)
     session = DialogueSession(db, None, None, model, SessionConfig(world=WORLDS[world]))
     return play(agent, session, episode_seeds(20200202, n))
+
+
+def write_project(root: Path, tables: dict[str, list[dict]], vocab) -> Path:
+    """A project root as the pipeline leaves it: ``dvc.yaml``, ``data/raw/multiwoz/db`` (the
+    seven DB files from ``tables``, taxi from :data:`TAXI`) and ``data/vocab/actions.json``."""
+    import json
+
+    from dpwa_cli.multiwoz.ontology import DOMAINS
+
+    (root / "dvc.yaml").write_text("stages: {}\n")
+    db_dir = root / "data/raw/multiwoz/db"
+    db_dir.mkdir(parents=True)
+    for domain in DOMAINS:
+        data = TAXI if domain == "taxi" else tables.get(domain, [])
+        (db_dir / f"{domain}_db.json").write_text(json.dumps(data))
+    (root / "data/vocab").mkdir(parents=True)
+    (root / "data/vocab/actions.json").write_text(json.dumps(vocab.to_json()))
+    return root

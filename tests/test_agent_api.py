@@ -5,7 +5,6 @@ test_session.py, laid out as a project directory (dvc.yaml, data/, models/)."""
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -19,8 +18,8 @@ from dpwa_cli.agents.checkpoint import save_policy
 from dpwa_cli.agents.networks import mlp
 from dpwa_cli.agents.system_agent import PolicyAgent, RuleAgent, check_user_act
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.multiwoz.ontology import DOMAINS
-from tests.test_session import TABLES, TAXI, tiny_vocab
+from tests.helpers import write_project
+from tests.test_session import TABLES, tiny_vocab
 
 REPO = Path(__file__).resolve().parents[1]
 N_ACTIONS = len(tiny_vocab())
@@ -32,15 +31,7 @@ ASK = {"Hotel-Inform": [["Area", "north"], ["Stars", "4"]]}
 def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A project root as the pipeline leaves it: dvc.yaml, the DB, the vocabulary, a trained-like
     policy run and the warm start."""
-    root = tmp_path_factory.mktemp("project")
-    (root / "dvc.yaml").write_text("stages: {}\n")
-    db_dir = root / "data/raw/multiwoz/db"
-    db_dir.mkdir(parents=True)
-    for domain in DOMAINS:
-        data = TAXI if domain == "taxi" else TABLES.get(domain, [])
-        (db_dir / f"{domain}_db.json").write_text(json.dumps(data))
-    (root / "data/vocab").mkdir(parents=True)
-    (root / "data/vocab/actions.json").write_text(json.dumps(tiny_vocab().to_json()))
+    root = write_project(tmp_path_factory.mktemp("project"), TABLES, tiny_vocab())
     gen = torch.Generator().manual_seed(3)
     save_policy(root / POLICY / "best.pt", mlp([392, 16, N_ACTIONS], gen).state_dict(), "dqn",
                 123, {"success": 0.5})
@@ -94,14 +85,8 @@ def test_load_errors_are_one_line(project: Path, elsewhere: Path) -> None:
 def _bare_project(where: Path) -> Path:
     """A project with a DB and no models."""
     root = where / "bare"
-    (root / "data/raw/multiwoz").mkdir(parents=True)
-    (root / "dvc.yaml").write_text("stages: {}\n")
-    db = root / "data/raw/multiwoz/db"
-    db.mkdir()
-    for domain in DOMAINS:
-        data = TAXI if domain == "taxi" else TABLES.get(domain, [])
-        (db / f"{domain}_db.json").write_text(json.dumps(data))
-    return root
+    root.mkdir()
+    return write_project(root, TABLES, tiny_vocab())
 
 
 def test_world_picks_the_db_route_rule(project: Path) -> None:

@@ -83,19 +83,11 @@ def test_readme_command_parses_and_has_help(line: str) -> None:
 def tiny_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny world of test_session.py as a project: DB, vocabulary, every goal model name."""
     from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
-    from dpwa_cli.multiwoz.ontology import DOMAINS
     from dpwa_cli.sim.world import GOAL_MODEL_NAMES
-    from tests.test_session import TABLES, TAXI, tiny_split, tiny_vocab
+    from tests.helpers import write_project
+    from tests.test_session import TABLES, tiny_split, tiny_vocab
 
-    root = tmp_path_factory.mktemp("readme")
-    (root / "dvc.yaml").write_text("stages: {}\n")
-    db = root / "data/raw/multiwoz/db"
-    db.mkdir(parents=True)
-    for domain in DOMAINS:
-        data = TAXI if domain == "taxi" else TABLES.get(domain, [])
-        (db / f"{domain}_db.json").write_text(json.dumps(data))
-    (root / "data/vocab").mkdir(parents=True)
-    (root / "data/vocab/actions.json").write_text(json.dumps(tiny_vocab().to_json()))
+    root = write_project(tmp_path_factory.mktemp("readme"), TABLES, tiny_vocab())
     model = estimate_goal_model(tiny_split())
     for name in GOAL_MODEL_NAMES:
         save_goal_model(model, root / "data/goals" / f"{name}.json")
