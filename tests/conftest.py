@@ -16,3 +16,15 @@ def mirror_dir() -> Path:
     if not (MIRROR / "val.json.zip").exists():
         pytest.skip(f"MultiWOZ mirror not found at {MIRROR}")
     return MIRROR
+
+
+@pytest.fixture(scope="module")
+def one_thread():
+    """Tiny networks run fastest (and steadiest on a shared machine) on one thread; modules
+    with tiny torch models use it (``pytestmark = pytest.mark.usefixtures("one_thread")``)."""
+    import torch
+
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)

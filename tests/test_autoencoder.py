@@ -17,14 +17,7 @@ from dpwa_cli.reward.autoencoder import (
 )
 from dpwa_cli.reward.seeding import make_generator
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Tiny networks run fastest (and steadiest on a shared machine) on one thread."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def patterns(n: int, seed: int) -> np.ndarray:

@@ -31,13 +31,7 @@ from dpwa_cli.reward.seeding import make_generator
 N_ACTIONS = 8
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Tiny networks run fastest (and steadiest on a shared machine) on one thread."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def synth(n: int, seed: int) -> Pairs:
