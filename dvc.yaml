@@ -1,29 +1,38 @@
-# The dpwa pipeline. Each stage: one thin script in stages/, the params keys it reads, its outputs.
+# The dpwa pipeline. Each stage: one thin script in stages/ given the paths it reads and writes,
+# the params keys it reads, its outputs. Paths and names: dpwa_cli/layout.py (tests/test_layout.py
+# checks that this file agrees with it).
 vars:
-  - pairs:             # agent-reward -> params groups and the artifacts it needs
-      dqn-human: {group: dqn, variant: dqn, needs: data/vocab, needs2: data/vocab}
-      dqn-gan-ae: {group: dqn, variant: dqn, needs: models/reward/gan-ae-full/model.pt, needs2: data/vocab}
-      dqn-gan-vae: {group: dqn, variant: dqn, needs: models/reward/gan-vae-full/model.pt, needs2: data/vocab}
-      wdqn-human: {group: dqn, variant: dqn, needs: data/vocab, needs2: data/vocab}
-      wdqn-gan-ae: {group: dqn, variant: dqn, needs: models/reward/gan-ae-full/model.pt, needs2: data/vocab}
-      wdqn-gan-vae: {group: dqn, variant: dqn, needs: models/reward/gan-vae-full/model.pt, needs2: data/vocab}
-      wdqn-keep-human: {group: dqn, variant: dqn, needs: data/vocab, needs2: data/vocab}
-      wdqn-keep-gan-ae: {group: dqn, variant: dqn, needs: models/reward/gan-ae-full/model.pt, needs2: data/vocab}
-      ppo-human: {group: ppo, variant: ppo, needs: models/pretrain, needs2: data/vocab}
-      ppo-gan-vae: {group: ppo, variant: ppo, needs: models/pretrain, needs2: models/reward/gan-vae-full/model.pt}
-      gail-adv: {group: ppo, variant: gail, needs: models/pretrain, needs2: data/vocab}
-      airl-adv: {group: ppo, variant: airl, needs: models/pretrain, needs2: data/vocab}
-      supervised-tf: {group: ppo, variant: supervised, needs: models/pretrain, needs2: data/vocab}
-      transfer-dqn-human: {group: dqn, variant: transfer, needs: data/vocab, needs2: data/vocab}
-      transfer-dqn-gan-vae: {group: dqn, variant: transfer, needs: models/reward/gan-vae-full/model.pt, needs2: data/vocab}
-      transfer-dqn-gan-vae-nohotel: {group: dqn, variant: transfer, needs: models/reward/gan-vae-nohotel/model.pt, needs2: data/vocab}
-      transfer-dqn-gan-vae-full-factored: {group: dqn, variant: transfer, needs: models/reward/gan-vae-fullfactored/model.pt, needs2: data/vocab}
+  - pairs:
+      # agent-reward -> its params groups (algorithm, variant) and the two artifacts only it reads:
+      #   reward: the reward model of r_Human + log D, or for r_Human alone the code that computes
+      #           it (the evaluator: success against the user goal, -1 per turn);
+      #   start:  the policy it starts from: the pretrain stage's warm start (PPO family), or for a
+      #           DQN trained from scratch the code that initialises its network.
+      # DVC cannot interpolate a list of deps (treeverse/dvc#7151), so each pair names exactly two.
+      dqn-human: {group: dqn, variant: dqn, reward: dpwa_cli/multiwoz/evaluator.py, start: dpwa_cli/agents/networks.py}
+      dqn-gan-ae: {group: dqn, variant: dqn, reward: models/reward/gan-ae-full/model.pt, start: dpwa_cli/agents/networks.py}
+      dqn-gan-vae: {group: dqn, variant: dqn, reward: models/reward/gan-vae-full/model.pt, start: dpwa_cli/agents/networks.py}
+      wdqn-human: {group: dqn, variant: dqn, reward: dpwa_cli/multiwoz/evaluator.py, start: dpwa_cli/agents/networks.py}
+      wdqn-gan-ae: {group: dqn, variant: dqn, reward: models/reward/gan-ae-full/model.pt, start: dpwa_cli/agents/networks.py}
+      wdqn-gan-vae: {group: dqn, variant: dqn, reward: models/reward/gan-vae-full/model.pt, start: dpwa_cli/agents/networks.py}
+      wdqn-keep-human: {group: dqn, variant: dqn, reward: dpwa_cli/multiwoz/evaluator.py, start: dpwa_cli/agents/networks.py}
+      wdqn-keep-gan-ae: {group: dqn, variant: dqn, reward: models/reward/gan-ae-full/model.pt, start: dpwa_cli/agents/networks.py}
+      ppo-human: {group: ppo, variant: ppo, reward: dpwa_cli/multiwoz/evaluator.py, start: models/pretrain}
+      ppo-gan-vae: {group: ppo, variant: ppo, reward: models/reward/gan-vae-full/model.pt, start: models/pretrain}
+      gail-adv: {group: ppo, variant: gail, reward: dpwa_cli/multiwoz/evaluator.py, start: models/pretrain}
+      airl-adv: {group: ppo, variant: airl, reward: dpwa_cli/multiwoz/evaluator.py, start: models/pretrain}
+      supervised-tf: {group: ppo, variant: supervised, reward: dpwa_cli/multiwoz/evaluator.py, start: models/pretrain}
+      transfer-dqn-human: {group: dqn, variant: transfer, reward: dpwa_cli/multiwoz/evaluator.py, start: dpwa_cli/agents/networks.py}
+      transfer-dqn-gan-vae: {group: dqn, variant: transfer, reward: models/reward/gan-vae-full/model.pt, start: dpwa_cli/agents/networks.py}
+      transfer-dqn-gan-vae-nohotel: {group: dqn, variant: transfer, reward: models/reward/gan-vae-nohotel/model.pt, start: dpwa_cli/agents/networks.py}
+      transfer-dqn-gan-vae-full-factored: {group: dqn, variant: transfer, reward: models/reward/gan-vae-fullfactored/model.pt, start: dpwa_cli/agents/networks.py}
 
 stages:
   fetch:
-    cmd: python -m stages.fetch
+    cmd: python -m stages.fetch --out data/raw/multiwoz
     deps:
       - stages/fetch.py
+      - dpwa_cli/pipeline/fetch.py
       - dpwa_cli/data/fetch.py
       - dpwa_cli/data/splits.py
       - dpwa_cli/data/manifest.json
@@ -36,9 +45,10 @@ stages:
       - data/raw/multiwoz
 
   preprocess:
-    cmd: python -m stages.preprocess
+    cmd: python -m stages.preprocess --raw data/raw/multiwoz --out data/processed --metrics metrics/preprocess.json
     deps:
       - stages/preprocess.py
+      - dpwa_cli/pipeline/preprocess.py
       - data/raw/multiwoz
       - dpwa_cli/data/convlab.py
       - dpwa_cli/data/tables.py
@@ -56,9 +66,12 @@ stages:
       - metrics/preprocess.json
 
   vocab:
-    cmd: python -m stages.vocab
+    cmd: >-
+      python -m stages.vocab --processed data/processed --raw data/raw/multiwoz --out data/vocab
+      --preprocess-metrics metrics/preprocess.json --metrics metrics/data.json
     deps:
       - stages/vocab.py
+      - dpwa_cli/pipeline/vocab.py
       - data/processed
       - data/raw/multiwoz
       - dpwa_cli/multiwoz/actions.py
@@ -71,9 +84,10 @@ stages:
       - metrics/data.json
 
   goals:
-    cmd: python -m stages.goals
+    cmd: python -m stages.goals --raw data/raw/multiwoz --out-dir data/goals
     deps:
       - stages/goals.py
+      - dpwa_cli/pipeline/goals.py
       - data/raw/multiwoz
       - dpwa_cli/multiwoz/goals.py
       - dpwa_cli/multiwoz/goal_models.py
@@ -86,9 +100,13 @@ stages:
   autoencoder:
     foreach: [vae, ae]
     do:
-      cmd: python -m stages.autoencoder --kind ${item} --no-progress
+      cmd: >-
+        python -m stages.autoencoder --kind ${item} --no-progress
+        --train data/processed/train.parquet --val data/processed/val.parquet
+        --out models/autoencoder/${item}.pt --metrics metrics/autoencoder/${item}.json
       deps:
         - stages/autoencoder.py
+        - dpwa_cli/pipeline/autoencoder.py
         - dpwa_cli/reward/autoencoder.py
         - dpwa_cli/reward/data.py
         - dpwa_cli/reward/seeding.py
@@ -108,9 +126,14 @@ stages:
       gan-ae-nohotel: {enc: ae}
       gan-vae-fullfactored: {enc: vae}   # all domains, factored actions (transfer study)
     do:
-      cmd: python -m stages.reward --name ${key} --no-progress
+      cmd: >-
+        python -m stages.reward --name ${key} --no-progress
+        --train data/vocab/train.parquet --val data/vocab/val.parquet --vocab data/vocab/actions.json
+        --encoder models/autoencoder/${item.enc}.pt --out models/reward/${key}
+        --metrics metrics/reward/${key}.json --plot plots/reward/${key}.tsv
       deps:
         - stages/reward.py
+        - dpwa_cli/pipeline/reward.py
         - dpwa_cli/reward
         - dpwa_cli/multiwoz/actions.py
         - data/vocab
@@ -129,9 +152,12 @@ stages:
             y: auc_val
 
   pretrain:
-    cmd: python -m stages.pretrain
+    cmd: python -m stages.pretrain --out models/pretrain --metrics metrics/pretrain.json
     deps:
       - stages/pretrain.py
+      - dpwa_cli/pipeline/pretrain.py
+      - dpwa_cli/pipeline/train.py
+      - dpwa_cli/pipeline/runs.py
       - dpwa_cli/agents
       - data/vocab
       - data/goals
@@ -151,21 +177,29 @@ stages:
   train:
     foreach: ${pairs}
     do:
-      cmd: python -m stages.train --pair ${key}
+      cmd: python -m stages.train --pair ${key} --out models/policy/${key} --metrics metrics/train/${key}.json
       deps:
         - stages/train.py
+        - dpwa_cli/pipeline/train.py
+        - dpwa_cli/pipeline/runs.py
         - dpwa_cli/agents
         - dpwa_cli/sim
         - dpwa_cli/multiwoz
         - data/vocab
         - data/goals
         - data/raw/multiwoz
-        - models/reward/gan-vae-full/model.pt
-        - ${item.needs}
-        - ${item.needs2}
+        - ${item.reward}
+        - ${item.start}
+        - models/reward/${train.monitor_reward}/model.pt   # the monitor every curve logs (Fig. 2)
       params:
         - base.seed
-        - train
+        - train.seeds
+        - train.frames
+        - train.eval_every
+        - train.eval_episodes
+        - train.world
+        - train.success_criterion
+        - train.monitor_reward
         - ${item.group}
         - ${item.variant}
         - goals.model
@@ -178,10 +212,11 @@ stages:
   evaluate:
     foreach: ${pairs}
     do:
-      cmd: python -m stages.evaluate --pair ${key}
+      cmd: python -m stages.evaluate --pair ${key} --out metrics/eval/${key}.json
       deps:
         - stages/evaluate.py
-        - dpwa_cli/agents/runs.py
+        - dpwa_cli/pipeline/evaluate.py
+        - dpwa_cli/pipeline/runs.py
         - models/policy/${key}
         - data/goals
       params:
@@ -199,9 +234,10 @@ stages:
   baseline:
     foreach: [rule, random, supervised-warmup]
     do:
-      cmd: python -m stages.evaluate --baseline ${item}
+      cmd: python -m stages.evaluate --baseline ${item} --out metrics/eval/${item}.json
       deps:
         - stages/evaluate.py
+        - dpwa_cli/pipeline/evaluate.py
         - dpwa_cli/sim
         - dpwa_cli/multiwoz
         - data/vocab
@@ -218,9 +254,10 @@ stages:
             cache: false
 
   report:
-    cmd: python -m stages.report
+    cmd: python -m stages.report --metrics-dir metrics --policy-dir models/policy --out reports
     deps:
       - stages/report.py
+      - dpwa_cli/pipeline/report.py
       - dpwa_cli/report
       - metrics/eval            # all evaluate@* and baseline@* outputs
       - metrics/reward

@@ -70,10 +70,13 @@ train:                      # budget and fan-out shared by every agent x reward 
   frames: 500000            # environment frames (system turns) per seed
   eval_every: 5000          # frames between learning-curve evaluations (best checkpoint kept)
   eval_episodes: 100        # dialogues per learning-curve evaluation (fixed goals)
-  workers: 2                # local processes (executor: local)
-  executor: local           # local | submitit (SLURM job arrays)
   success_criterion: success   # r_Human pays +2T on: success (strict) | complete (user satisfied)
   monitor_reward: gan-vae-full # reward model whose mean D is logged on evaluation dialogues (Fig. 2)
+
+execution:                  # how the seeds of a stage run, never what they compute: no stage
+                            #   depends on this group, so changing it re-runs nothing
+  workers: 2                # local processes (executor: local)
+  executor: local           # local | submitit (SLURM job arrays)
 
 transfer:                   # paper §5.3: transfer-* pairs train and evaluate on goals of these domains
   domains: [hotel]

@@ -17,8 +17,8 @@ from rich.console import Console
 from rich.table import Table
 
 from dpwa_cli import params
-from dpwa_cli.agents.runs import train_seed
-from stages.train import jobs_for
+from dpwa_cli.pipeline.runs import train_seed
+from dpwa_cli.pipeline.train import jobs_for
 
 
 def main() -> None:

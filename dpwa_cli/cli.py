@@ -24,6 +24,7 @@ from rich.table import Table
 
 from dpwa_cli import params as params_io
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import REWARD_MODELS, Layout, rel
 
 app = typer.Typer(help="Guided dialogue policy learning without adversarial learning in the loop.",
                   no_args_is_help=True, add_completion=True)
@@ -34,7 +35,9 @@ app.add_typer(reward_app, name="reward")
 console = Console()
 err_console = Console(stderr=True)
 
-ADHOC_ROOT = Path("runs/adhoc")
+#: paths of the project in the working directory (option defaults)
+LAYOUT = Layout(Path("."))
+ADHOC_ROOT = LAYOUT.adhoc_dir
 EVAL_KEYS = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions")
 
 
@@ -65,7 +68,7 @@ class Reward(str, Enum):
 
 
 class RewardModelName(str, Enum):
-    """A reward model: a learned reward's name or its reward@<name> stage (models/reward/)."""
+    """A reward model: a learned reward's name or its reward@<name> stage."""
 
     gan_vae = "gan-vae"
     gan_ae = "gan-ae"
@@ -103,7 +106,7 @@ ParamsOpt = Annotated[Path, typer.Option("--params", help="Parameter file.")]
 DbOpt = Annotated[Path, typer.Option("--db", help="Directory of <domain>_db.json.")]
 VocabOpt = Annotated[Path, typer.Option("--vocab", help="Action vocabulary.")]
 GoalsOpt = Annotated[Path | None, typer.Option(
-    "--goal-model", help="Goal model (default: data/goals/<the world's model>.json).")]
+    "--goal-model", help="Goal model (default: the goals stage's model of the world).")]
 GoalSplitOpt = Annotated[Path | None, typer.Option(
     "--goal-split", help="Play the verbatim goals of this ConvLab split file instead.")]
 WorldOpt = Annotated[WorldName | None, typer.Option(
@@ -112,8 +115,8 @@ AgentOpt = Annotated[Agent, typer.Option("--agent", help="Agent of the pair.")]
 RewardOpt = Annotated[Reward, typer.Option("--reward", help="Reward of the pair.")]
 SeedsOpt = Annotated[str | None, typer.Option(
     "--seeds", help="Comma-separated seeds (default: train.seeds).")]
-DB_DIR = Path("data/raw/multiwoz/db")
-VOCAB = Path("data/vocab/actions.json")
+DB_DIR = LAYOUT.db_dir
+VOCAB = LAYOUT.vocab
 
 
 def one_line_errors(fn):
@@ -155,11 +158,11 @@ def _pm(mean, std) -> str:
 @app.command()
 @one_line_errors
 def fetch(params: ParamsOpt = Path("params.yaml"),
-          dest: Annotated[Path, typer.Option(help="Where to put the files.")] = Path(
-              "data/raw/multiwoz")) -> None:
+          dest: Annotated[Path, typer.Option(help="Where to put the files.")] = LAYOUT.raw_dir
+          ) -> None:
     """Fetch the MultiWOZ split files and DBs (mirror copy or pinned download, SHA-256 checked)."""
     from dpwa_cli.data.fetch import fetch as fetch_files
-    from stages.fetch import config_from_params
+    from dpwa_cli.pipeline.fetch import config_from_params
 
     config = config_from_params(params)
     hashes = fetch_files(dest, config)
@@ -169,22 +172,22 @@ def fetch(params: ParamsOpt = Path("params.yaml"),
 @app.command()
 @one_line_errors
 def preprocess(params: ParamsOpt = Path("params.yaml")) -> None:
-    """Replay every split through the DST into data/processed/{train,val,test}.parquet."""
-    from stages import preprocess as stage
+    """Replay every split through the DST into the state tables (the preprocess stage)."""
+    from dpwa_cli.pipeline import preprocess as stage
 
-    result = stage.run(params_io.load(params), Path("data/raw/multiwoz"), Path("data/processed"),
-                       Path("metrics/preprocess.json"))
+    result = stage.run(params_io.load(params), LAYOUT.raw_dir, LAYOUT.processed_dir,
+                       LAYOUT.preprocess_metrics)
     _print_split_metrics(result)
 
 
 @app.command()
 @one_line_errors
 def vocab(params: ParamsOpt = Path("params.yaml")) -> None:
-    """Build the action vocabulary and the action-labelled tables in data/vocab/."""
-    from stages import vocab as stage
+    """Build the action vocabulary and the action-labelled tables (the vocab stage)."""
+    from dpwa_cli.pipeline import vocab as stage
 
-    result = stage.run(params_io.load(params), Path("data/processed"), Path("data/raw/multiwoz"),
-                       Path("data/vocab"), Path("metrics/preprocess.json"), Path("metrics/data.json"))
+    result = stage.run(params_io.load(params), LAYOUT.processed_dir, LAYOUT.raw_dir,
+                       LAYOUT.vocab_dir, LAYOUT.preprocess_metrics, LAYOUT.data_metrics)
     _print_split_metrics(result)
 
 
@@ -204,7 +207,7 @@ def _resources(db: Path, vocab: Path, goal_model: Path | None, goal_split: Path 
 
     w = get_world(world, "--world") if world is not None else None
     if goal_model is None and goal_split is None:
-        goal_model = Path("data/goals") / f"{goal_model_name(w)}.json"
+        goal_model = LAYOUT.goal_model(goal_model_name(w))
     return SimResources.load(db, vocab, goal_model, goal_split, world=w)
 
 
@@ -317,7 +320,7 @@ def chat(
         if not (agent and reward):
             raise DpwaError("--agent and --reward go together")
         pair = _pair(agent, reward)
-        run_dir = Path("models/policy") / pair / f"seed{seed}"
+        run_dir = LAYOUT.seed_dir(pair, seed)
         if not run_dir.exists():
             raise DpwaError(f"{run_dir}: not trained (run `dvc repro train@{pair}`)")
         system = load(run_dir, world=world_name, db_dir=db, vocab_path=vocab,
@@ -374,7 +377,7 @@ def dvc_repro(target: str, root: Path, single_item: bool = False) -> str:
 
 
 def _seed_list(p: dict, seeds: str) -> list[int]:
-    from stages.train import seeds_from
+    from dpwa_cli.pipeline.train import seeds_from
 
     out = seeds_from(p, seeds)
     if any(s < 0 for s in out):  # seeds_from refuses them too; kept for older stage code
@@ -390,7 +393,7 @@ def train(
     seeds: SeedsOpt = None,
     frames: Annotated[int | None, typer.Option(help="Frames per seed (default: train.frames).")] = None,
     workers: Annotated[int | None, typer.Option(
-        help="Parallel seeds of an ad-hoc run (pipeline runs use train.workers).")] = None,
+        help="Parallel seeds of an ad-hoc run (pipeline runs use execution.workers).")] = None,
     out: Annotated[Path, typer.Option(help="Root of ad-hoc runs.")] = ADHOC_ROOT,
     params: ParamsOpt = Path("params.yaml"),
 ) -> None:
@@ -398,7 +401,7 @@ def train(
 
     Without --seeds/--frames/--workers: the pipeline's stage, `dvc repro train@<pair>` (with
     what it needs; skipped when up to date). With any of them: an ad-hoc run into --out/<pair>/seed<k> (resumed if
-    interrupted); no DVC output (models/policy, metrics/train) is touched.
+    interrupted); no DVC output (the pipeline's policies and train metrics) is touched.
     """
     pair = _pair(agent, reward)
     from dpwa_cli import params_schema
@@ -406,26 +409,22 @@ def train(
     if frames is not None:  # the same rule as train.frames in params.yaml
         params_schema.check("train.frames", frames, f"--frames {frames}")
     if workers is not None:
-        params_schema.check("train.workers", workers, f"--workers {workers}")
+        params_schema.check("execution.workers", workers, f"--workers {workers}")
     if seeds is None and frames is None and workers is None:
         root = _project_root()
         dvc_repro(f"train@{pair}", root)
-        summary = _read_json(root / "metrics/train" / f"{pair}.json")["seeds"]
-        title = f"trained {pair} (pipeline: models/policy/{pair})"
+        layout = Layout(root)
+        summary = _read_json(layout.train_metrics(pair))["seeds"]
+        title = f"trained {pair} (pipeline: {rel(layout.pair_dir(pair), root)})"
     else:
-        from dpwa_cli.agents.executor import run_jobs
-        from dpwa_cli.agents.runs import train_seed
-        from stages import train as stage
+        from dpwa_cli.pipeline import train as stage
 
         p = params_io.load(params)
         if frames is not None:
             params_io.set_dotted(p, "train.frames", frames)
         seed_list = _seed_list(p, seeds) if seeds is not None else stage.seeds_from(p)
-        jobs = stage.jobs_for(p, pair, seed_list, out_root=out)
-        results = run_jobs(train_seed, jobs, executor="local",
-                           workers=workers or params_io.get(p, "train.workers", kind=int),
-                           label=f"train {pair} (ad hoc)")
-        summary = {str(j.seed): r for j, r in zip(jobs, results, strict=True)}
+        summary = stage.train_pair(p, pair, LAYOUT, seeds=seed_list, workers=workers,
+                                   pair_dir=out / pair, executor="local")
         title = f"trained {pair} (ad hoc: {out / pair})"
     table = Table("seed", "best success", "at frames", "last success", title=title)
     for seed, result in summary.items():
@@ -445,7 +444,7 @@ def _read_json(path: Path) -> dict:
 
 
 def eval_table(result: dict) -> Table:
-    """Seeds and mean ± std of an evaluation result (metrics/eval/<pair>.json)."""
+    """Seeds and mean ± std of an evaluation result (an evaluate@ stage's file)."""
     table = Table("seed", *EVAL_KEYS, title=f"{result.get('pair')}: best checkpoints on "
                   f"{result.get('dialogues')} fresh dialogues (turns = user + system)")
     for seed, values in (result.get("per_seed") or {}).items():
@@ -474,21 +473,22 @@ def evaluate(
              "summary row per world).")] = None,
 ) -> None:
     """Each seed's best policy on fresh dialogues: runs `dvc repro --single-item evaluate@<pair>`
-    (cached when up to date; never trains) and prints metrics/eval/<pair>.json as seeds and
+    (cached when up to date; never trains) and prints its result as seeds and
     mean ± std (in every world of evaluate.worlds; --world selects one)."""
     pair = _pair(agent, reward)
     if seeds is not None:
-        from stages import evaluate as stage
+        from dpwa_cli.pipeline import evaluate as stage
 
         p = params_io.load(params)
-        result = stage.evaluate_pair(p, pair, _seed_list(p, seeds))
+        result = stage.evaluate_pair(p, pair, LAYOUT, _seed_list(p, seeds))
     else:
         root = _project_root()
-        if not (root / "models/policy" / pair).exists():
-            raise DpwaError(f"models/policy/{pair}: not trained (run `dpwa train --agent "
-                            f"{_value(agent)} --reward {_value(reward)}`)")
+        layout = Layout(root)
+        if not layout.pair_dir(pair).exists():
+            raise DpwaError(f"{rel(layout.pair_dir(pair), root)}: not trained (run `dpwa train "
+                            f"--agent {_value(agent)} --reward {_value(reward)}`)")
         dvc_repro(f"evaluate@{pair}", root, single_item=True)  # a look-up: never trains
-        result = _read_json(root / "metrics/eval" / f"{pair}.json")
+        result = _read_json(layout.eval_metrics(pair))
     if world is not None:
         result = select_world(result, _value(world))
     _print_wide(eval_table(result))
@@ -510,21 +510,19 @@ def select_world(result: dict, world: str) -> dict:
 @app.command()
 @one_line_errors
 def report(params: ParamsOpt = Path("params.yaml"),
-           metrics_dir: Annotated[Path, typer.Option("--metrics-dir")] = Path("metrics")) -> None:
+           metrics_dir: Annotated[Path, typer.Option("--metrics-dir")] = LAYOUT.metrics_dir
+           ) -> None:
     """Print the main results table (DQN family and baselines, next to the paper's numbers)."""
-    from stages.report import main_table
+    from dpwa_cli.pipeline.report import main_table
 
     console.print(main_table(metrics_dir=metrics_dir, params_path=params))
 
 
 # --- reward models ----------------------------------------------------------------------------
 
-def reward_model_path(reward: RewardModelName | str,
-                      models_dir: Path = Path("models/reward")) -> Path:
+def reward_model_path(reward: RewardModelName | str, models_dir: Path) -> Path:
     """A learned reward's name (``gan-vae`` = ``gan-vae-full``) or a reward stage name -> the
-    frozen model file of its reward stage."""
-    from stages.train import REWARD_MODELS
-
+    frozen model file of its reward stage under ``models_dir``."""
     name = _value(reward)
     valid = {m.value for m in RewardModelName}
     if name not in valid:
@@ -542,10 +540,10 @@ def reward_score(
     reward: Annotated[RewardModelName, typer.Option(help="Reward model.")] = RewardModelName.gan_vae,
     split: Annotated[Split, typer.Option(help="Table to score.")] = Split.val,
     seed: Annotated[int, typer.Option(help="Seed of the swapped actions and generator.")] = 0,
-    tables_dir: Annotated[Path, typer.Option("--tables", help="Action-labelled tables.")] = Path(
-        "data/vocab"),
-    models_dir: Annotated[Path, typer.Option("--models", help="Reward model root.")] = Path(
-        "models/reward"),
+    tables_dir: Annotated[Path, typer.Option(
+        "--tables", help="Action-labelled tables.")] = LAYOUT.vocab_dir,
+    models_dir: Annotated[Path, typer.Option(
+        "--models", help="Reward model root.")] = LAYOUT.reward_root,
     as_json: Annotated[bool, typer.Option("--json", help="Print the scores as JSON.")] = False,
 ) -> None:
     """Mean D(s,a) on a split's human pairs, on action-swapped pairs and on generator samples."""
@@ -577,7 +575,7 @@ MAX_TURN_INDEX = 2**31 - 1
 def inspect_state(
     dialogue_id: Annotated[str, typer.Argument(help="Dialogue id, e.g. MUL0012.json.")],
     turn: Annotated[int, typer.Argument(help="Index of the system turn in the dialogue log.")],
-    tables_dir: Annotated[Path, typer.Option("--tables")] = Path("data/processed"),
+    tables_dir: Annotated[Path, typer.Option("--tables")] = LAYOUT.processed_dir,
 ) -> None:
     """Print the named active bits of one state of the preprocessed tables."""
     import pyarrow.compute as pc

@@ -16,12 +16,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import REWARD_MODEL_NAMES
 from dpwa_cli.multiwoz.ontology import DOMAINS
+from dpwa_cli.pipeline.executor import EXECUTORS
 from dpwa_cli.sim.world import GOAL_MODEL_CHOICES, WORLD_NAMES
 
-#: learned reward models the pipeline builds (stages/reward.py NAMES)
-REWARD_NAMES = tuple(f"gan-{e}-{v}" for e in ("vae", "ae") for v in ("full", "fullfactored",
-                                                                       "nohotel"))
 #: the raw MultiWOZ files a split may name (dpwa_cli.data.splits.SPLIT_FILES)
 SPLIT_FILES = ("train.json.zip", "val.json.zip", "test.json.zip")
 
@@ -210,11 +209,12 @@ SCHEMA: dict[str, Any] = {
                             "patience": POS, "max_grad_norm": RATE, "threads": POS},
                  "eval_dialogues": POS},
     "train": {"seeds": Seeds(), "frames": POS, "eval_every": POS, "eval_episodes": POS,
-              "workers": POS, "executor": Choice(("local", "submitit")),
               "success_criterion": Choice(("success", "complete")),
-              "monitor_reward": Choice(REWARD_NAMES, nullable=True),
+              "monitor_reward": Choice(REWARD_MODEL_NAMES, nullable=True),
               "world": Choice(WORLD_NAMES)},
     "transfer": {"domains": DOMAIN_LIST},
+    # how seeds run, never what they compute: no stage depends on this group
+    "execution": {"workers": POS, "executor": Choice(EXECUTORS)},
     "evaluate": {"dialogues": POS, "worlds": Subset(WORLD_NAMES, "world")},
     "dqn": {"hidden": POS, "lr": RATE, "lr_decay_step": POS, "lr_decay": DECAY, "gamma": PROB,
             "batch_size": POS, "replay_size": POS, "epsilon_start": PROB, "epsilon_end": PROB,
@@ -251,6 +251,7 @@ SET_ELSEWHERE = {
     "reward.exclude_domains": "the stage name (reward@gan-*-nohotel)",
     "reward.action_repr": "the stage name (reward@gan-*-full|fullfactored|nohotel)",
     "pretrain.policy.n_actions": "vocab.size",
+    "train.workers": "execution.workers", "train.executor": "execution.executor",
 }
 
 

@@ -1,133 +1,30 @@
-"""Stage `evaluate@<agent>-<reward>`: each seed's best policy on fresh simulated dialogues.
-
-Writes ``metrics/eval/<pair>.json``: per-seed values and the mean ± std over seeds. The baselines
-(``rule``, ``random`` and ``supervised-warmup``) are evaluated on the same goals.
-"""
+"""Stage `evaluate@<agent>-<reward>` and `baseline@<name>`: each seed's best policy (or a
+baseline) on fresh simulated dialogues, in every evaluation world."""
 
 from __future__ import annotations
 
-import argparse
-from dataclasses import replace
 from pathlib import Path
 
 from dpwa_cli import metrics, params
-from dpwa_cli.agents import registry
-from dpwa_cli.agents.executor import run_jobs
-from dpwa_cli.agents.runs import (
-    evaluate_seed,
-    final_eval_seeds,
-    make_env_fn,
-    parse_pair,
-    summarise,
-)
-from dpwa_cli.errors import DpwaError, exit_on_error
-from dpwa_cli.sim.world import get_world
-from stages.train import inputs_for, jobs_for, seeds_from
-
-BASELINES = ("rule", "random", "supervised-warmup")
-
-
-def context(p: dict) -> dict:
-    """What every eval file records about how it was made."""
-    return {"dialogues": params.get(p, "evaluate.dialogues", kind=int),
-            "profile": params.get(p, "base.profile", default="paper"),
-            "split_map": params.get(p, "data.split_map", kind=str)}
-
-
-def eval_worlds(p: dict) -> list[str]:
-    """The worlds every policy is scored in: ``train.world`` first, then ``evaluate.worlds``."""
-    home = params.get(p, "train.world", default="paper", kind=str)
-    get_world(home, "train.world")
-    others = params.get(p, "evaluate.worlds", default=[home], kind=list)
-    for i, w in enumerate(others):
-        get_world(w, f"evaluate.worlds[{i}]")
-    return [home] + [w for w in others if w != home]
-
-
-def _with_worlds(head: dict, by_world: dict[str, dict]) -> dict:
-    """``head`` with the home (first) world's numbers at the top level, what the tables compare
-    with the paper, and every world's under ``worlds``."""
-    home = next(iter(by_world))
-    return {**head, "world": home, **by_world[home], "worlds": by_world}
-
-
-def evaluate_pair(p: dict, pair: str, seeds: list[int] | None = None,
-                  workers: int | None = None, progress: bool = True) -> dict:
-    """Mean ± std over seeds of the best checkpoints of ``pair``, in every evaluation world."""
-    spec, transfer = parse_pair(pair)
-    ctx = context(p)
-    eval_seeds = final_eval_seeds(ctx["dialogues"])
-    base = jobs_for(p, pair, seeds or seeds_from(p))
-    by_world: dict[str, dict] = {}
-    for world in eval_worlds(p):
-        inputs = inputs_for(p, spec, transfer=transfer, world=world)
-        jobs = [replace(j, eval_seeds=eval_seeds, inputs=inputs) for j in base]
-        results = run_jobs(evaluate_seed, jobs, executor="local",
-                           workers=workers or params.get(p, "train.workers", kind=int),
-                           progress=progress, label=f"evaluate {pair} ({world})")
-        per_seed = {str(j.seed): r for j, r in zip(jobs, results, strict=True)}
-        mean, std = summarise(per_seed)
-        by_world[world] = {"per_seed": per_seed, "mean": mean, "std": std}
-    return _with_worlds({"pair": pair, "agent": spec.agent, "reward": spec.reward,
-                         "frames": params.get(p, "train.frames", kind=int),
-                         "seeds": [j.seed for j in base], **ctx}, by_world)
-
-
-def evaluate_baseline(p: dict, name: str) -> dict:
-    """The rule policy, the uniform random policy, or the supervised warm start (PPO's start)."""
-    if name not in BASELINES:
-        raise DpwaError(f"--baseline {name!r}: expected one of {', '.join(BASELINES)}")
-    ctx = context(p)
-    by_world = {w: _baseline_in(p, name, w, final_eval_seeds(ctx["dialogues"]))
-                for w in eval_worlds(p)}
-    return _with_worlds({"pair": name, "agent": name, "reward": None, "frames": 0,
-                         "seeds": [0], **ctx}, by_world)
-
-
-def _baseline_in(p: dict, name: str, world: str, eval_seeds: tuple[int, ...]) -> dict:
-    from dpwa_cli.agents.checkpoint import load_policy
-    from dpwa_cli.agents.evaluation import run_episodes
-    from dpwa_cli.sim.session import aggregate, derive_seed, random_policy, rule_policy, run_episode
-
-    inputs = inputs_for(p, registry.pair_from_name("dqn-human"), world=world)
-    if name == "supervised-warmup":
-        path = Path("models/pretrain/policy.pt")
-        if not path.exists():
-            raise DpwaError(f"{path}: no warm-start policy (run `dvc repro pretrain`)")
-        policy, payload = load_policy(path)
-        result = run_episodes(policy, make_env_fn(inputs)(0), eval_seeds)
-    elif name in ("rule", "random"):
-        from dpwa_cli.sim.env import SimResources
-
-        res = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model,
-                                world=inputs.world)
-        session = res.session()
-        rule = rule_policy(res.db) if name == "rule" else None
-        episodes = [run_episode(session, s, rule or random_policy(derive_seed(s, "policy"),
-                                                                    len(res.vocab)))
-                    for s in eval_seeds]
-        result = aggregate(episodes)
-    else:
-        raise DpwaError(f"--baseline {name!r}: expected one of {', '.join(BASELINES)}")
-    keys = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions")
-    values = {k: result.get(k) for k in keys}
-    return {"per_seed": {"0": values}, "mean": values, "std": dict.fromkeys(keys, 0.0)}
+from dpwa_cli.errors import exit_on_error
+from dpwa_cli.layout import BASELINES
+from dpwa_cli.pipeline import evaluate
+from dpwa_cli.pipeline.stage_args import LAYOUT, parser
 
 
 @exit_on_error
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    target = parser.add_mutually_exclusive_group(required=True)
+    ap = parser(__doc__)
+    target = ap.add_mutually_exclusive_group(required=True)
     target.add_argument("--pair", help="e.g. dqn-gan-vae")
     target.add_argument("--baseline", choices=BASELINES)
-    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
-    parser.add_argument("--out", type=Path, default=None)
-    args = parser.parse_args()
+    ap.add_argument("--out", type=Path, default=None, help="default: the layout's eval file")
+    args = ap.parse_args()
     p = params.load(args.params)
     name = args.pair or args.baseline
-    result = evaluate_pair(p, name) if args.pair else evaluate_baseline(p, name)
-    out = args.out or Path("metrics/eval") / f"{name}.json"
-    metrics.write(out, result)
+    result = (evaluate.evaluate_pair(p, name, LAYOUT) if args.pair
+              else evaluate.evaluate_baseline(p, name, LAYOUT))
+    metrics.write(args.out or LAYOUT.eval_metrics(name), result)
     mean, std = result["mean"], result["std"]
     print(f"{name}: success {mean['success']:.3f} ± {std['success']:.3f}, "
           f"turns {mean['turns']:.2f} ({len(result['seeds'])} seeds, {result['dialogues']} dialogues)")

@@ -1,62 +1,23 @@
-"""Stage `goals`: the three user-goal models, as data/goals/{convlab1,convlab2,corpus}.json.
-
-``convlab1`` (the paper's ConvLab-1 model) and ``convlab2`` (ConvLab-2's default model) are
-converted from the fetched ``data/raw/multiwoz/goal_model_*.json``; ``corpus`` is dpwa's estimate
-from the training split's goals.
-"""
+"""Stage `goals`: the three user-goal models (convlab1, convlab2, corpus), validated."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from dpwa_cli import params
-from dpwa_cli.data.convlab import load_split
 from dpwa_cli.errors import exit_on_error
-from dpwa_cli.multiwoz.goal_models import (
-    GOAL_MODEL_FILES,
-    GOAL_MODEL_NAMES,
-    goal_model_path,
-    read_convlab_goal_model,
-)
-from dpwa_cli.multiwoz.goals import GoalModel, estimate_goal_model, save_goal_model
-from stages.preprocess import split_map
-
-
-def estimate_corpus_model(p: dict, raw_dir: Path) -> GoalModel:
-    """dpwa's goal model estimated from the raw train file of the params' split map."""
-    return estimate_goal_model(load_split(raw_dir / split_map(p)["train"]))
-
-
-def run(p: dict, raw_dir: Path, out: Path) -> GoalModel:
-    """Write only the corpus model to ``out`` (atomically); return it (single-file callers)."""
-    model = estimate_corpus_model(p, raw_dir)
-    save_goal_model(model, out)
-    return model
-
-
-def run_all(p: dict, raw_dir: Path, goals_dir: Path) -> dict[str, GoalModel]:
-    """Build all three models, then write ``goals_dir/<name>.json`` each atomically.
-
-    Every model is built and validated before the first file is written, so a bad input
-    leaves the previous files as they were.
-    """
-    models = {name: read_convlab_goal_model(raw_dir / GOAL_MODEL_FILES[name], name)
-              for name in GOAL_MODEL_FILES}
-    models["corpus"] = estimate_corpus_model(p, raw_dir)
-    for name in GOAL_MODEL_NAMES:
-        save_goal_model(models[name], goal_model_path(name, goals_dir))
-    return {name: models[name] for name in GOAL_MODEL_NAMES}
+from dpwa_cli.multiwoz.goal_models import goal_model_path
+from dpwa_cli.pipeline import goals
+from dpwa_cli.pipeline.stage_args import LAYOUT, parser
 
 
 @exit_on_error
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
-    parser.add_argument("--raw", type=Path, default=Path("data/raw/multiwoz"))
-    parser.add_argument("--out-dir", type=Path, default=Path("data/goals"))
-    args = parser.parse_args()
-    models = run_all(params.load(args.params), args.raw, args.out_dir)
+    ap = parser(__doc__)
+    ap.add_argument("--raw", type=Path, default=LAYOUT.raw_dir)
+    ap.add_argument("--out-dir", type=Path, default=LAYOUT.goals_dir)
+    args = ap.parse_args()
+    models = goals.run_all(params.load(args.params), args.raw, args.out_dir)
     for name, model in models.items():
         print(f"goal model {name}: procedure {model.procedure}, {len(model.domains)} domains, "
               f"{model.n_dialogues} dialogues -> {goal_model_path(name, args.out_dir)}")

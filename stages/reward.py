@@ -1,100 +1,40 @@
-"""Stage `reward@<name>`: train a GAN reward (D frozen afterwards) for one encoder and domain set.
-
-Names: gan-{vae,ae}-{full,nohotel}. ``vae``/``ae`` picks the state encoder; ``nohotel`` drops
-training dialogues whose goal touches the hotel domain and represents actions by their factored
-multi-hot (paper §5.3 transfer), ``full`` trains on everything with one-hot actions.
-"""
+"""Stage `reward@<name>`: train a GAN reward (D frozen afterwards) for one encoder and domain set."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-import torch
-
-from dpwa_cli import metrics, params
-from dpwa_cli.errors import DpwaError, exit_on_error
-from dpwa_cli.reward.autoencoder import load_autoencoder
-from dpwa_cli.reward.data import Pairs, load_pairs
-from dpwa_cli.reward.gan import GanConfig, train_reward
-
-ENCODERS = ("vae", "ae")
-HELD_OUT = "hotel"  # the transfer variant's unseen domain (paper §5.3)
-VARIANTS = {"full": {"exclude_domains": (), "action_repr": "onehot"},
-            "fullfactored": {"exclude_domains": (), "action_repr": "factored"},
-            "nohotel": {"exclude_domains": (HELD_OUT,), "action_repr": "factored"}}
-NAMES = tuple(f"gan-{e}-{v}" for e in ENCODERS for v in VARIANTS)
-
-
-def parse_name(name: str) -> tuple[str, str]:
-    """``gan-vae-nohotel`` -> ("vae", "nohotel")."""
-    parts = name.split("-")
-    if len(parts) != 3 or parts[0] != "gan" or parts[1] not in ENCODERS or parts[2] not in VARIANTS:
-        raise DpwaError(f"--name {name!r}: expected one of {', '.join(NAMES)}")
-    return parts[1], parts[2]
-
-
-def config_from_params(p: dict, name: str) -> GanConfig:
-    """``reward`` group + ``base.seed``; domain set and action representation from the name."""
-    _, variant = parse_name(name)
-    group = dict(params.get(p, "reward", kind=dict))
-    fixed = {**VARIANTS[variant], "seed": params.get(p, "base.seed", kind=int)}
-    for key in fixed:
-        if key in group:
-            raise DpwaError(f"params.yaml: reward.{key}: set by the stage name / base.seed, "
-                            "remove it")
-    return GanConfig.from_dict({"report_domains": (HELD_OUT,), **group, **fixed})
-
-
-def run(p: dict, name: str, train_path: Path, val_path: Path, vocab_path: Path,
-        encoder_path: Path, out_dir: Path, metrics_path: Path, plot_path: Path,
-        progress: bool = True, resume: bool = True) -> dict:
-    """Train, write ``out_dir``/{model.pt, checkpoint.pt}, the metrics and the curve."""
-    from dpwa_cli.multiwoz.actions import load_vocab
-
-    enc_kind, _ = parse_name(name)
-    config = config_from_params(p, name)
-    encoder = load_autoencoder(encoder_path)
-    if encoder.kind != enc_kind:
-        raise DpwaError(f"{encoder_path}: is a {encoder.kind} encoder, {name} needs {enc_kind}")
-    vocab = load_vocab(vocab_path)
-    train = Pairs(*load_pairs(train_path))
-    val = Pairs(*load_pairs(val_path))
-    result = train_reward(train, val, encoder, config, out_dir, n_actions=len(vocab),
-                          action_matrix=vocab.factored(), curve_path=plot_path,
-                          progress=progress, resume=resume)
-    metrics.write(metrics_path, {"name": name, **result})
-    return result
+from dpwa_cli import params
+from dpwa_cli.errors import exit_on_error
+from dpwa_cli.layout import REWARD_MODEL_NAMES
+from dpwa_cli.pipeline import reward
+from dpwa_cli.pipeline.stage_args import LAYOUT, add_threads, parser, set_threads
 
 
 @exit_on_error
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--name", required=True, help=" | ".join(NAMES))
-    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
-    parser.add_argument("--train", type=Path, default=Path("data/vocab/train.parquet"))
-    parser.add_argument("--val", type=Path, default=Path("data/vocab/val.parquet"))
-    parser.add_argument("--vocab", type=Path, default=Path("data/vocab/actions.json"))
-    parser.add_argument("--encoder", type=Path, default=None,
-                        help="default models/autoencoder/<vae|ae>.pt from the name")
-    parser.add_argument("--out", type=Path, default=None, help="default models/reward/<name>")
-    parser.add_argument("--metrics", type=Path, default=None,
-                        help="default metrics/reward/<name>.json")
-    parser.add_argument("--plot", type=Path, default=None, help="default plots/reward/<name>.tsv")
-    parser.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
-    parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument("--threads", type=int, default=1,
-                        help="torch CPU threads (tiny networks: 1 is fastest, and steady on a "
-                             "shared machine)")
-    args = parser.parse_args()
-    torch.set_num_threads(max(1, args.threads))
-    enc_kind, _ = parse_name(args.name)
-    result = run(
+    ap = parser(__doc__)
+    ap.add_argument("--name", required=True, help=" | ".join(REWARD_MODEL_NAMES))
+    ap.add_argument("--train", type=Path, default=LAYOUT.vocab_table("train"))
+    ap.add_argument("--val", type=Path, default=LAYOUT.vocab_table("val"))
+    ap.add_argument("--vocab", type=Path, default=LAYOUT.vocab)
+    ap.add_argument("--encoder", type=Path, default=None,
+                    help="default: the layout's autoencoder of the name's encoder")
+    ap.add_argument("--out", type=Path, default=None, help="default: the layout's reward dir")
+    ap.add_argument("--metrics", type=Path, default=None, help="default: the layout's")
+    ap.add_argument("--plot", type=Path, default=None, help="default: the layout's")
+    ap.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
+    ap.add_argument("--no-progress", action="store_true")
+    add_threads(ap)
+    args = ap.parse_args()
+    set_threads(args.threads)
+    enc_kind, _ = reward.parse_name(args.name)
+    result = reward.run(
         params.load(args.params), args.name, args.train, args.val, args.vocab,
-        args.encoder or Path(f"models/autoencoder/{enc_kind}.pt"),
-        args.out or Path(f"models/reward/{args.name}"),
-        args.metrics or Path(f"metrics/reward/{args.name}.json"),
-        args.plot or Path(f"plots/reward/{args.name}.tsv"),
+        args.encoder or LAYOUT.autoencoder(enc_kind),
+        args.out or LAYOUT.reward_dir(args.name),
+        args.metrics or LAYOUT.reward_metrics(args.name),
+        args.plot or LAYOUT.reward_plot(args.name),
         progress=not args.no_progress, resume=not args.no_resume)
     print(f"{args.name}: D human {result['d_real_val']:.3f}, swapped {result['d_swapped_val']:.3f}, "
           f"generated {result['d_fake_val']:.3f}, AUC human vs swapped {result['auc_val']:.3f}")

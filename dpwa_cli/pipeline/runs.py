@@ -1,7 +1,7 @@
 """One seed of one agent × reward pair, as a picklable job: build the env, reward and human data
 from the pipeline's artifacts, train (resumably), and evaluate the best checkpoint.
 
-The train and evaluate stages fan these jobs out over seeds with :mod:`dpwa_cli.agents.executor`.
+The train and evaluate stages fan these jobs out over seeds with :mod:`dpwa_cli.pipeline.executor`.
 """
 
 from __future__ import annotations

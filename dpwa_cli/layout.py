@@ -1,0 +1,199 @@
+"""The project's house plan: every artifact path of the pipeline, and the names of its pairs,
+reward models and baselines, in one place.
+
+A :class:`Layout` is rooted at a project directory, so library code never resolves a path
+against the working directory; ``dvc.yaml`` names the same paths (``tests/test_layout.py``
+checks that the two agree).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+#: the splits every table stage writes
+SPLITS = ("train", "val", "test")
+
+#: state encoders of the reward GAN, and its training variants: ``full`` (all domains, one-hot
+#: actions), ``fullfactored`` (all domains, factored actions), ``nohotel`` (no Hotel dialogues,
+#: factored actions; the transfer study, paper §5.3)
+ENCODERS = ("vae", "ae")
+REWARD_VARIANTS = ("full", "fullfactored", "nohotel")
+#: every reward@ stage's name, gan-<encoder>-<variant>
+REWARD_MODEL_NAMES = tuple(f"gan-{e}-{v}" for e in ENCODERS for v in REWARD_VARIANTS)
+
+#: a pair's learned reward name -> the reward model (reward@ stage) it reads
+REWARD_MODELS = {
+    "gan-vae": "gan-vae-full",
+    "gan-ae": "gan-ae-full",
+    "gan-vae-nohotel": "gan-vae-nohotel",
+    "gan-vae-full-factored": "gan-vae-fullfactored",
+}
+
+#: prefix of the transfer study's pairs (paper §5.3): trained and evaluated on a few domains' goals
+TRANSFER_PREFIX = "transfer-"
+
+#: the agent x reward pairs of the pipeline (one train@ and one evaluate@ stage each)
+PAIRS = (
+    "dqn-human", "dqn-gan-ae", "dqn-gan-vae",
+    "wdqn-human", "wdqn-gan-ae", "wdqn-gan-vae",
+    "wdqn-keep-human", "wdqn-keep-gan-ae",
+    "ppo-human", "ppo-gan-vae", "gail-adv", "airl-adv", "supervised-tf",
+    "transfer-dqn-human", "transfer-dqn-gan-vae", "transfer-dqn-gan-vae-nohotel",
+    "transfer-dqn-gan-vae-full-factored",
+)
+
+#: the baseline@ stages: evaluated like a pair, never trained
+BASELINES = ("rule", "random", "supervised-warmup")
+
+#: the warm start's name where an agent is named (``dpwa_cli.agents.load``, the judges)
+WARM_START = "warm-start"
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each artifact of the project rooted at ``root`` lives."""
+
+    root: Path = Path(".")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "root", Path(self.root))
+
+    # data ---------------------------------------------------------------------------------
+    @property
+    def raw_dir(self) -> Path:
+        """The fetched MultiWOZ files (split archives, DB, goal models, da_slot_cnt.json)."""
+        return self.root / "data" / "raw" / "multiwoz"
+
+    @property
+    def db_dir(self) -> Path:
+        return self.raw_dir / "db"
+
+    @property
+    def processed_dir(self) -> Path:
+        """The preprocess stage's state tables."""
+        return self.root / "data" / "processed"
+
+    def processed_table(self, split: str) -> Path:
+        return self.processed_dir / f"{split}.parquet"
+
+    @property
+    def vocab_dir(self) -> Path:
+        """The vocab stage's outputs: the action vocabulary and the action-labelled tables."""
+        return self.root / "data" / "vocab"
+
+    @property
+    def vocab(self) -> Path:
+        return self.vocab_dir / "actions.json"
+
+    def vocab_table(self, split: str) -> Path:
+        return self.vocab_dir / f"{split}.parquet"
+
+    @property
+    def goals_dir(self) -> Path:
+        return self.root / "data" / "goals"
+
+    def goal_model(self, name: str) -> Path:
+        """A goal model the goals stage writes (convlab1, convlab2, corpus)."""
+        return self.goals_dir / f"{name}.json"
+
+    # models -------------------------------------------------------------------------------
+    @property
+    def models_dir(self) -> Path:
+        return self.root / "models"
+
+    def autoencoder(self, kind: str) -> Path:
+        return self.models_dir / "autoencoder" / f"{kind}.pt"
+
+    @property
+    def reward_root(self) -> Path:
+        return self.models_dir / "reward"
+
+    def reward_dir(self, name: str) -> Path:
+        """One reward@ stage's directory (model.pt, and checkpoint.pt while it trains)."""
+        return self.reward_root / name
+
+    def reward_model(self, name: str) -> Path:
+        return self.reward_dir(name) / "model.pt"
+
+    @property
+    def pretrain_dir(self) -> Path:
+        """The pretrain stage's warm-start policy and GAIL/AIRL discriminators."""
+        return self.models_dir / "pretrain"
+
+    @property
+    def warm_start(self) -> Path:
+        return self.pretrain_dir / "policy.pt"
+
+    def discriminator(self, kind: str) -> Path:
+        return self.pretrain_dir / f"{kind}.pt"
+
+    @property
+    def policy_dir(self) -> Path:
+        """Every train@ stage's runs, one directory per pair."""
+        return self.models_dir / "policy"
+
+    def pair_dir(self, pair: str) -> Path:
+        return self.policy_dir / pair
+
+    def seed_dir(self, pair: str, seed: int) -> Path:
+        return self.pair_dir(pair) / f"seed{seed}"
+
+    # metrics, plots, reports --------------------------------------------------------------
+    @property
+    def metrics_dir(self) -> Path:
+        return self.root / "metrics"
+
+    @property
+    def preprocess_metrics(self) -> Path:
+        return self.metrics_dir / "preprocess.json"
+
+    @property
+    def data_metrics(self) -> Path:
+        return self.metrics_dir / "data.json"
+
+    def autoencoder_metrics(self, kind: str) -> Path:
+        return self.metrics_dir / "autoencoder" / f"{kind}.json"
+
+    def reward_metrics(self, name: str) -> Path:
+        return self.metrics_dir / "reward" / f"{name}.json"
+
+    def reward_plot(self, name: str) -> Path:
+        return self.root / "plots" / "reward" / f"{name}.tsv"
+
+    @property
+    def pretrain_metrics(self) -> Path:
+        return self.metrics_dir / "pretrain.json"
+
+    def train_metrics(self, pair: str) -> Path:
+        return self.metrics_dir / "train" / f"{pair}.json"
+
+    @property
+    def eval_dir(self) -> Path:
+        """Every evaluate@ and baseline@ stage's result, one file per pair or baseline."""
+        return self.metrics_dir / "eval"
+
+    def eval_metrics(self, name: str) -> Path:
+        return self.eval_dir / f"{name}.json"
+
+    @property
+    def reports_dir(self) -> Path:
+        return self.root / "reports"
+
+    @property
+    def judges(self) -> Path:
+        """The external judges' results (``benchmarks/judge.py``), read by the report."""
+        return self.reports_dir / "judges.json"
+
+    @property
+    def adhoc_dir(self) -> Path:
+        """Where ``dpwa train`` with explicit seeds/frames trains, outside every DVC output."""
+        return self.root / "runs" / "adhoc"
+
+
+def rel(path: Path, root: Path) -> str:
+    """``path`` relative to the project ``root``, as messages name artifacts."""
+    try:
+        return Path(path).relative_to(root).as_posix()
+    except ValueError:
+        return Path(path).as_posix()

@@ -1,0 +1,33 @@
+"""The command line every stage script shares: ``--params`` and the paths its stage reads and
+writes, each defaulting to the project layout (``dvc.yaml`` passes them explicitly)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import torch
+
+from dpwa_cli.layout import Layout
+
+
+def parser(doc: str | None) -> argparse.ArgumentParser:
+    """A stage's parser: its docstring's first line as the description, and ``--params``."""
+    p = argparse.ArgumentParser(description=(doc or "").splitlines()[0] if doc else None)
+    p.add_argument("--params", type=Path, default=Path("params.yaml"))
+    return p
+
+
+def add_threads(p: argparse.ArgumentParser) -> None:
+    """``--threads``: torch CPU threads of a stage training tiny networks."""
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch CPU threads (tiny networks: 1 is fastest, and steady on a "
+                        "shared machine)")
+
+
+def set_threads(n: int) -> None:
+    torch.set_num_threads(max(1, n))
+
+
+#: the layout of the project a stage runs in (DVC runs every stage in the project root)
+LAYOUT = Layout(Path("."))

@@ -1,0 +1,152 @@
+"""The train stage's logic: resolve a pair into its config and inputs, and fan its seeds out.
+
+Per seed: ``<pair dir>/seed<k>/`` with curve.tsv, best.pt, last.pt and resume.pt; an interrupted
+run continues from resume.pt (the outputs are DVC ``persist``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from dpwa_cli import metrics, params
+from dpwa_cli.agents import registry
+from dpwa_cli.agents.dqn import DQNConfig
+from dpwa_cli.agents.ppo import PPOConfig
+from dpwa_cli.configs import from_mapping
+from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import REWARD_MODELS, Layout
+from dpwa_cli.pipeline.executor import run_jobs
+from dpwa_cli.pipeline.runs import RunInputs, SeedJob, parse_pair, train_seed
+from dpwa_cli.sim.world import get_world, goal_model_name
+
+#: PPO-family agents whose params group overrides the `ppo` group
+PPO_GROUPS = {"ppo": None, "gail": "gail", "airl": "airl", "supervised": "supervised"}
+
+
+def build_config(cls, values: dict, group: str):
+    """The ``group`` params as a validated config (one-line errors name the key)."""
+    config = from_mapping(cls, values, f"params.yaml: {group}")
+    config.validate()
+    return config
+
+
+def config_for(p: dict, spec: registry.PairSpec) -> DQNConfig | PPOConfig:
+    """The algorithm's params group, with the `train` budget (frames, evaluation) applied."""
+    budget = {"max_frames": params.get(p, "train.frames", kind=int),
+              "eval_every": params.get(p, "train.eval_every", kind=int),
+              "eval_episodes": params.get(p, "train.eval_episodes", kind=int)}
+    if spec.algorithm == "dqn":
+        config = build_config(DQNConfig, dict(params.get(p, "dqn", kind=dict)), "dqn")
+    else:
+        values = dict(params.get(p, "ppo", kind=dict))
+        group = PPO_GROUPS[spec.agent]
+        if group:
+            values.update(params.get(p, group, default={}, kind=dict))
+        config = build_config(PPOConfig, values, group or "ppo")
+    return replace(config, **budget)
+
+
+def world_inputs(p: dict, world: str, layout: Layout) -> dict:
+    """The world a run plays in and the goal model it samples from (``goals.model``)."""
+    w = get_world(world, "train.world")
+    name = goal_model_name(w, params.get(p, "goals.model", default="world", kind=str))
+    return {"world": w.name, "goal_model": layout.goal_model(name)}
+
+
+def env_inputs(p: dict, layout: Layout, world: str | None = None) -> RunInputs:
+    """What every run and baseline plays with: the DB, vocabulary, world (``world``, default
+    ``train.world``) and its goal model, the human table and the reward monitor."""
+    monitor_name = params.get(p, "train.monitor_reward", default=None)
+    monitor = layout.reward_model(monitor_name) if monitor_name else None
+    if monitor is not None and not monitor.exists():
+        raise DpwaError(f"{monitor}: train.monitor_reward model not built "
+                        f"(run `dvc repro reward@{monitor_name}`)")
+    return RunInputs(
+        db_dir=layout.db_dir,
+        vocab=layout.vocab,
+        **world_inputs(p, world or params.get(p, "train.world", default="paper", kind=str),
+                       layout),
+        train_table=layout.vocab_table("train"),
+        monitor_model=monitor,
+        success_criterion=params.get(p, "train.success_criterion", kind=str),
+    )
+
+
+def inputs_for(p: dict, spec: registry.PairSpec, layout: Layout,
+               transfer: bool = False, world: str | None = None) -> RunInputs:
+    """:func:`env_inputs` plus the pair's own artifacts (reward model, warm start,
+    discriminator) and, for a transfer pair, its goal domains."""
+    reward = None
+    if spec.reward_model:
+        reward = layout.reward_model(REWARD_MODELS[spec.reward_model])
+        if not reward.exists():
+            raise DpwaError(f"{reward}: reward model not built "
+                            f"(run `dvc repro reward@{REWARD_MODELS[spec.reward_model]}`)")
+    return replace(
+        env_inputs(p, layout, world),
+        reward_model=reward,
+        init_policy=layout.warm_start if spec.needs_init_policy else None,
+        discriminator=(layout.discriminator(spec.ppo_reward)
+                       if spec.uses_discriminator_init else None),
+        goal_domains=tuple(params.get(p, "transfer.domains", kind=list)) if transfer else (),
+    )
+
+
+def jobs_for(p: dict, pair: str, seeds: list[int], layout: Layout,
+             pair_dir: Path | None = None, resume: bool = True) -> list[SeedJob]:
+    """One job per seed of ``pair``, training into ``pair_dir``/seed<k> (default: the
+    pipeline's directory of the pair)."""
+    spec, transfer = parse_pair(pair)
+    config, inputs = config_for(p, spec), inputs_for(p, spec, layout, transfer=transfer)
+    pair_dir = Path(pair_dir) if pair_dir is not None else layout.pair_dir(pair)
+    return [SeedJob(pair, seed, config, pair_dir / f"seed{seed}", inputs, resume)
+            for seed in seeds]
+
+
+def seeds_from(p: dict, override: str | None = None) -> list[int]:
+    """``train.seeds`` (a list, or a count n meaning 0..n-1), or a comma list from the CLI."""
+    raw = override if override is not None else params.get(p, "train.seeds")
+    if isinstance(raw, str):
+        try:
+            raw = [int(s) for s in raw.split(",") if s.strip()]
+        except ValueError:
+            raw = None
+        if not raw or min(raw) < 0 or len(set(raw)) != len(raw):
+            raise DpwaError(f"--seeds {override!r}: expected distinct non-negative integers, "
+                            "comma-separated (e.g. 0,1,2)")
+    if isinstance(raw, int) and not isinstance(raw, bool):
+        raw = list(range(raw))
+    if not isinstance(raw, list) or not raw or not all(isinstance(s, int) for s in raw):
+        raise DpwaError(f"params.yaml: train.seeds must be a count or a list of integers, got {raw!r}")
+    return raw
+
+
+def execution(p: dict, workers: int | None = None) -> dict:
+    """How seeds run (``execution`` group: no stage depends on it, so it never re-runs one)."""
+    return {"executor": params.get(p, "execution.executor", default="local", kind=str),
+            "workers": workers or params.get(p, "execution.workers", default=1, kind=int)}
+
+
+def train_pair(p: dict, pair: str, layout: Layout, *, seeds: list[int] | None = None,
+               workers: int | None = None, pair_dir: Path | None = None,
+               executor: str | None = None, progress: bool = True) -> dict:
+    """Train every seed of ``pair`` into ``pair_dir`` (default: the pipeline's); returns
+    {seed: summary}."""
+    jobs = jobs_for(p, pair, seeds or seeds_from(p), layout, pair_dir)
+    how = execution(p, workers)
+    results = run_jobs(train_seed, jobs, executor=executor or how["executor"],
+                       workers=how["workers"], log_dir=jobs[0].out_dir.parent / "submitit",
+                       progress=progress, label=f"train {pair}")
+    return {str(job.seed): result for job, result in zip(jobs, results, strict=True)}
+
+
+def run(p: dict, pair: str, layout: Layout, out: Path | None = None,
+        metrics_path: Path | None = None, seeds: list[int] | None = None,
+        workers: int | None = None, progress: bool = True) -> dict:
+    """The train@<pair> stage: every seed into ``out`` (default: the pair's directory), and the
+    per-seed summaries into ``metrics_path``; returns {seed: summary}."""
+    summary = train_pair(p, pair, layout, seeds=seeds, workers=workers, pair_dir=out,
+                         progress=progress)
+    metrics.write(metrics_path or layout.train_metrics(pair), {"pair": pair, "seeds": summary})
+    return summary
