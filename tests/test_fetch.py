@@ -26,7 +26,7 @@ from dpwa_cli.data.fetch import (
     required_files,
 )
 from dpwa_cli.errors import DpwaError
-from stages import fetch as stage
+from dpwa_cli.pipeline.fetch import config_from_params
 
 REPO = Path(__file__).parents[1]
 MIRROR = Path(__file__).parents[2] / "shared" / "multiwoz"
@@ -402,13 +402,17 @@ def _params(tmp_path: Path, data: dict) -> Path:
     return path
 
 
-def test_stage_error_is_one_line(tmp_path: Path, monkeypatch, capsys) -> None:
+def _stage_fetch(params: Path, out: Path) -> dict[str, str]:
+    """What the fetch stage does: the config from ``params``, then fetch into ``out``."""
+    return fetch(out, config_from_params(params), progress=False)
+
+
+def test_stage_error_names_the_missing_mirror(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.delenv("DPWA_MIRROR", raising=False)
     params = _params(tmp_path, {"source": "mirror", "mirror_dir": "no-such-mirror"})
-    assert stage.main(["--params", str(params), "--out", str(tmp_path / "raw")]) == 1
-    err = capsys.readouterr().err
-    assert err.startswith("error: ") and err.count("\n") == 1
-    assert str(tmp_path / "no-such-mirror") in err
+    with pytest.raises(DpwaError) as err:
+        _stage_fetch(params, tmp_path / "raw")
+    assert "\n" not in str(err.value) and str(tmp_path / "no-such-mirror") in str(err.value)
     assert not (tmp_path / "raw").exists()
 
 
@@ -420,10 +424,11 @@ def test_stage_error_is_one_line(tmp_path: Path, monkeypatch, capsys) -> None:
         ({"split_map": "nope"}, "data.split_map"),
     ],
 )
-def test_stage_bad_params(tmp_path: Path, capsys, data: dict, key: str) -> None:
+def test_stage_bad_params(tmp_path: Path, data: dict, key: str) -> None:
     path = _params(tmp_path, data)
-    assert stage.main(["--params", str(path), "--out", str(tmp_path)]) == 1
-    assert capsys.readouterr().err.startswith(f"error: {path}: {key}")  # the file, then the key
+    with pytest.raises(DpwaError) as err:
+        config_from_params(path)
+    assert str(err.value).startswith(f"{path}: {key}")  # the file, then the key
 
 
 def test_stage_runs_as_module(tmp_path: Path) -> None:
@@ -447,6 +452,7 @@ def test_stage_runs_as_module(tmp_path: Path) -> None:
     )
     assert result.returncode == 1
     assert result.stderr.startswith("error: ") and "absent" in result.stderr
+    assert result.stderr.count("\n") == 1 and not (tmp_path / "o").exists()
 
 
 @pytest.mark.mirror
@@ -465,7 +471,7 @@ def test_fetch_real_mirror_profile(tmp_path: Path) -> None:
 
 @pytest.mark.mirror
 @needs_mirror
-def test_stage_fetches_mirror_profile(tmp_path: Path, monkeypatch, capsys) -> None:
+def test_stage_fetches_mirror_profile(tmp_path: Path, monkeypatch) -> None:
     """The mirror profile, with mirror_dir relative to params.yaml, then via DPWA_MIRROR."""
     monkeypatch.delenv("DPWA_MIRROR", raising=False)
     (tmp_path / "repo").mkdir()
@@ -476,23 +482,22 @@ def test_stage_fetches_mirror_profile(tmp_path: Path, monkeypatch, capsys) -> No
     }
     params = _params(tmp_path / "repo", data)
     out = tmp_path / "raw" / "multiwoz"
-    assert stage.main(["--params", str(params), "--out", str(out), "--no-progress"]) == 0
+    assert len(_stage_fetch(params, out)) == 12
     expected = ["val.json.zip", "test.json.zip", "da_slot_cnt.json", "goal_model_convlab1.json",
                             "goal_model_convlab2.json", *DB_FILES]
     assert [line.split()[1] for line in (out / "SHA256SUMS").read_text().splitlines()] == expected
-    assert "fetched 12 files" in capsys.readouterr().out
 
     monkeypatch.setenv("DPWA_MIRROR", str(MIRROR))
     params = _params(tmp_path / "repo", {**data, "mirror_dir": "nowhere"})
-    assert stage.main(["--params", str(params), "--out", str(out), "--no-progress"]) == 0
-    assert "error" not in capsys.readouterr().err
+    assert config_from_params(params).mirror_dir == MIRROR.resolve()
+    assert len(_stage_fetch(params, out)) == 12
 
 
-def test_stage_hints_at_mirror_profile(tmp_path: Path, monkeypatch, capsys) -> None:
+def test_stage_hints_at_mirror_profile(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.delenv("DPWA_MIRROR", raising=False)
     (tmp_path / "mirror").mkdir()
     params = _params(tmp_path, {"source": "mirror", "mirror_dir": "mirror"})
-    assert stage.main(["--params", str(params), "--out", str(tmp_path / "raw")]) == 1
-    err = capsys.readouterr().err
-    assert err.startswith("error: data.split_map: train.json.zip is not in the mirror")
-    assert "mirror profile" in err
+    with pytest.raises(DpwaError, match=r"^data\.split_map: train\.json\.zip is not in the mirror"
+                       r".*mirror profile"):
+        config_from_params(params)
+    assert not (tmp_path / "raw").exists()

@@ -78,7 +78,7 @@ def test_issue_probes_are_one_named_line(key: str, value, message: str) -> None:
     ("reward.dropout", 1.0, "reward.dropout"), ("reward.optimizer", "sgd", "reward.optimizer"),
     ("autoencoder.l2", -1e-6, "autoencoder.l2"), ("pretrain.policy.epochs", 0,
                                                  "pretrain.policy.epochs"),
-    ("train.executor", "slurm", "train.executor"), ("train.seeds", [0, 0], "train.seeds"),
+    ("execution.executor", "slurm", "execution.executor"), ("train.seeds", [0, 0], "train.seeds"),
     ("train.seeds", [], "train.seeds"), ("train.monitor_reward", "gan-x", "train.monitor_reward"),
     ("transfer.domains", [], "transfer.domains"), ("transfer.domains", ["Hotel"],
                                                    "transfer.domains"),
@@ -97,6 +97,8 @@ def test_bad_values_name_their_key(key: str, value, named: str) -> None:
 
 def test_set_elsewhere_keys_say_where() -> None:
     assert error_of(with_value("dqn.max_frames", 10)).endswith("(set by train.frames)")
+    assert error_of(with_value("train.workers", 2)) == (
+        "params.yaml: train.workers: not a setting here (set by execution.workers)")
     assert "agent name" in error_of(with_value("dqn.warm_start", "keep"))
 
 
@@ -167,21 +169,21 @@ def test_schema_groups_match_the_config_dataclasses() -> None:
 
 
 def test_schema_choices_match_the_library() -> None:
-    from dpwa_cli.agents.executor import EXECUTORS
     from dpwa_cli.data.splits import SPLIT_FILES
+    from dpwa_cli.layout import REWARD_MODEL_NAMES
     from dpwa_cli.multiwoz.actions import RECIPES
+    from dpwa_cli.pipeline.executor import EXECUTORS
     from dpwa_cli.reward.gan import G_LOSSES, OPTIMIZERS
     from dpwa_cli.sim.world import GOAL_MODEL_NAMES, WORLD_NAMES
-    from stages.reward import NAMES
 
     assert params_schema.WORLD_NAMES == WORLD_NAMES
     assert SCHEMA["goals"]["model"].options == ("world", *GOAL_MODEL_NAMES)
-    assert SCHEMA["train"]["executor"].options == EXECUTORS
+    assert SCHEMA["execution"]["executor"].options == EXECUTORS
     assert SCHEMA["vocab"]["recipe"].options == RECIPES
     assert SCHEMA["reward"]["optimizer"].options == OPTIMIZERS
     assert SCHEMA["reward"]["g_loss"].options == G_LOSSES
     assert set(params_schema.SPLIT_FILES) == set(SPLIT_FILES)
-    assert set(params_schema.REWARD_NAMES) == set(NAMES)
+    assert SCHEMA["train"]["monitor_reward"].options == REWARD_MODEL_NAMES
 
 
 def test_every_repository_key_is_in_the_schema() -> None:
@@ -222,7 +224,7 @@ def test_stage_refuses_bad_params_and_writes_nothing(tmp_path: Path, stage: tupl
 
 
 def test_train_seeds_option_refuses_negative_seeds() -> None:
-    from stages.train import seeds_from
+    from dpwa_cli.pipeline.train import seeds_from
 
     for bad in ("-1", "0,0", "a", ","):
         with pytest.raises(DpwaError, match=r"^--seeds .*: expected distinct non-negative"):
