@@ -15,7 +15,7 @@ from dpwa_cli.reward.autoencoder import (
     load_autoencoder,
     train_autoencoder,
 )
-from dpwa_cli.reward.seeding import make_generator
+from dpwa_cli.seeding import torch_generator as make_generator
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 

@@ -26,7 +26,7 @@ from dpwa_cli.reward.gan import (
     train_reward,
 )
 from dpwa_cli.reward.model import RewardModel, score_split
-from dpwa_cli.reward.seeding import make_generator
+from dpwa_cli.seeding import torch_generator as make_generator
 
 N_ACTIONS = 8
 

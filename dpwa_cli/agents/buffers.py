@@ -6,12 +6,12 @@ States are 0/1 vectors (392 bits) kept as uint8 in memory and bit-packed in chec
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
+from dpwa_cli.checkpoints import fingerprint
 from dpwa_cli.errors import DpwaError
 
 
@@ -59,11 +59,9 @@ class HumanData:
         return r
 
     def fingerprint(self) -> str:
-        """A short hash, stored in resume checkpoints to refuse resuming on different data."""
-        h = hashlib.sha256()
-        for arr in (self.states, self.actions, self.next_states, self.dones):
-            h.update(np.ascontiguousarray(arr).tobytes())
-        return h.hexdigest()[:16]
+        """A short :func:`dpwa_cli.checkpoints.fingerprint` of the four arrays, stored in resume
+        checkpoints to refuse resuming on different data."""
+        return fingerprint({}, (self.states, self.actions, self.next_states, self.dones))[:16]
 
 
 def _states(x, what: str) -> np.ndarray:

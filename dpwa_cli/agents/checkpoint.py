@@ -9,36 +9,41 @@
 
 Temporaries live outside the directory (:mod:`dpwa_cli.atomic`), and equal payloads give equal
 bytes. The train stage retrains a finished run in a staging directory that replaces it only when
-complete (:func:`dpwa_cli.agents.runs.train_protected`), one trainer per seed.
+complete (:func:`dpwa_cli.pipeline.runs.train_protected`), one trainer per seed.
 
 The ``pretrain`` stage's outputs use the same format: the supervised policy via
 :func:`save_policy` (algorithm ``"supervised"``), discriminators via :func:`save_discriminator`.
 
 Checkpoints are ``torch.save`` dicts of tensors and plain Python values, loaded with
-``weights_only=True``; an unreadable one raises DpwaError naming the file.
+``weights_only=True``; an unreadable one raises DpwaError naming the file. Resuming follows the
+shared scheme of :mod:`dpwa_cli.checkpoints` (a fingerprint of the config and the run's inputs);
+the curve is written by :func:`dpwa_cli.curves.write_curve`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
 
 import torch
 
-from dpwa_cli import torch_files
+from dpwa_cli import checkpoints, torch_files
 from dpwa_cli.agents.networks import greedy_policy
-from dpwa_cli.atomic import write_text
+from dpwa_cli.checkpoints import StaleResume
+from dpwa_cli.checkpoints import load as load_checkpoint
+from dpwa_cli.curves import write_curve
 from dpwa_cli.errors import DpwaError
+
+__all__ = ["DISCRIMINATOR_FORMAT", "POLICY_FORMAT", "RESUME_FORMAT", "RunFiles", "StaleResume",
+           "better", "load_checkpoint", "load_discriminator", "load_policy", "load_resume",
+           "resume_fingerprint", "save_checkpoint", "save_discriminator", "save_policy",
+           "write_curve"]
 
 POLICY_FORMAT = "dpwa-policy-v1"
 RESUME_FORMAT = "dpwa-resume-v1"
 DISCRIMINATOR_FORMAT = "dpwa-discriminator-v1"
-
-
-class StaleResume(DpwaError):
-    """A resume checkpoint saved with other settings than the run asking to resume from it."""
 
 
 class RunFiles:
@@ -54,14 +59,6 @@ class RunFiles:
 
 def save_checkpoint(path: Path, payload: Mapping) -> None:
     torch_files.save(path, payload)
-
-
-def load_checkpoint(path: Path, expected_format: str) -> dict:
-    """Load a checkpoint written by :func:`save_checkpoint`; DpwaError naming ``path`` if bad."""
-    payload = torch_files.load(path, "checkpoint")
-    if payload.get("format") != expected_format:
-        raise DpwaError(f"{path}: not a {expected_format} checkpoint")
-    return payload
 
 
 def save_policy(path: Path, state_dict: Mapping[str, torch.Tensor], algorithm: str, frames: int,
@@ -97,17 +94,26 @@ def load_discriminator(path: Path, kind: str) -> dict[str, torch.Tensor]:
     return payload["state_dict"]
 
 
+def resume_fingerprint(config, extra: Mapping) -> str:
+    """The fingerprint (:func:`dpwa_cli.checkpoints.fingerprint`) of a run's config dataclass and
+    its ``extra`` identity (seed, digests of its inputs, ...); store it as ``"fingerprint"``."""
+    return checkpoints.fingerprint({"config": asdict(config), **extra})
+
+
 def load_resume(files: RunFiles, config, extra: Mapping) -> dict | None:
-    """The resume state of a run, or None if it has none; refuses one saved with other settings."""
+    """The resume state of a run, or None if it has none; :class:`StaleResume` naming the file if
+    it was saved with other settings (its fingerprint differs from :func:`resume_fingerprint`).
+
+    A payload without a ``"fingerprint"`` (the trainers store ``"config"`` and the ``extra`` keys
+    beside their state) is fingerprinted from those stored values."""
     if not files.resume.exists():
         return None
     payload = load_checkpoint(files.resume, RESUME_FORMAT)
-    saved = {"config": payload.get("config"), **{k: payload.get(k) for k in extra}}
-    wanted = {"config": asdict(config), **extra}
-    if saved != wanted:
-        diff = sorted(k for k in wanted if saved.get(k) != wanted[k])
-        raise StaleResume(f"{files.resume}: saved with different settings ({', '.join(diff)}); "
-                        "delete it or train without resume")
+    if "fingerprint" not in payload:
+        stored = {k: payload.get(k) for k in extra}
+        payload = {**payload, "fingerprint": checkpoints.fingerprint(
+            {"config": payload.get("config"), **stored})}
+    checkpoints.check_resume(files.resume, payload, resume_fingerprint(config, extra))
     return payload
 
 
@@ -119,22 +125,3 @@ def better(new: Mapping, old: Mapping | None) -> bool:
 def _rank(m: Mapping) -> tuple[float, float]:
     success = m.get("success")
     return (-math.inf if success is None else success, m["return"])
-
-
-def write_curve(path: Path, rows: Sequence[Mapping]) -> None:
-    """The learning curve as TSV (columns of the first row; missing values empty)."""
-    if not rows:
-        return
-    cols = list(rows[0])
-    lines = ["\t".join(cols)]
-    for row in rows:
-        lines.append("\t".join(_cell(row.get(c)) for c in cols))
-    write_text(path, "\n".join(lines) + "\n")
-
-
-def _cell(x) -> str:
-    if x is None:
-        return ""
-    if isinstance(x, float):
-        return f"{x:.6g}"
-    return str(x)

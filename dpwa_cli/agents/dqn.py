@@ -33,7 +33,6 @@ from dpwa_cli.agents.checkpoint import (
     load_resume,
     save_checkpoint,
     save_policy,
-    write_curve,
 )
 from dpwa_cli.agents.evaluation import (
     EnvFn,
@@ -44,8 +43,10 @@ from dpwa_cli.agents.evaluation import (
     run_episodes,
     space_dims,
 )
-from dpwa_cli.agents.networks import configure_torch, init_linear_, numpy_forward
+from dpwa_cli.agents.networks import init_linear_, numpy_forward
+from dpwa_cli.curves import write_curve
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.seeding import configure_torch
 
 
 @dataclass

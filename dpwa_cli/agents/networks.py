@@ -16,9 +16,10 @@ import torch
 from torch import nn
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.seeding import configure_torch, torch_generator
 
-STATE_DIM = 392  # the paper's sizes (defaults only: agents read them from the env's spaces)
-N_ACTIONS = 300
+__all__ = ["configure_torch", "greedy_policy", "init_linear_", "mlp", "numpy_forward",
+           "numpy_weights", "policy_net"]  # configure_torch: re-exported from dpwa_cli.seeding
 
 
 def init_linear_(weight: torch.Tensor, bias: torch.Tensor, generator: torch.Generator) -> None:
@@ -40,15 +41,6 @@ def mlp(sizes: Sequence[int], generator: torch.Generator) -> nn.Sequential:
         if i < len(sizes) - 2:
             layers.append(nn.ReLU())
     return nn.Sequential(*layers)
-
-
-def configure_torch(threads: int) -> None:
-    """Single-process speed settings: ``threads`` intra-op threads, denormals flushed to zero.
-
-    Adam moments of rarely-used weights decay into denormal floats, which are ~10x slower on x86.
-    """
-    torch.set_num_threads(threads)
-    torch.set_flush_denormal(True)
 
 
 def numpy_weights(state_dict: Mapping[str, torch.Tensor]) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -78,7 +70,7 @@ def policy_net(state_dict: Mapping[str, torch.Tensor], source: str,
         keys = sorted({k.rsplit(".", 1)[0] for k in state_dict}, key=int)
         sizes = [state_dict[f"{keys[0]}.weight"].shape[1]]
         sizes += [state_dict[f"{k}.weight"].shape[0] for k in keys]
-        net = mlp(sizes, torch.Generator().manual_seed(0))
+        net = mlp(sizes, torch_generator(0))
         net.load_state_dict(state_dict)
     except (KeyError, ValueError, IndexError, RuntimeError, AttributeError) as err:
         raise DpwaError(f"{source}: not a policy state_dict ({err})") from None

@@ -11,14 +11,14 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from dpwa_cli.agents.buffers import validate_pairs
-from dpwa_cli.agents.networks import configure_torch, mlp
+from dpwa_cli.agents.networks import mlp
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.seeding import configure_torch, numpy_rng, torch_generator
 
 
 @dataclass
@@ -68,9 +68,9 @@ def train_supervised(train_states, train_actions, val_states, val_actions,
     if max(train_a.max(), val_a.max()) >= c.n_actions:
         raise DpwaError(f"supervised: action ids must be < n_actions={c.n_actions}")
     configure_torch(c.threads)
-    net = mlp([train_s.shape[1], c.hidden, c.n_actions], torch.Generator().manual_seed(c.seed))
+    net = mlp([train_s.shape[1], c.hidden, c.n_actions], torch_generator(c.seed))
     opt = torch.optim.Adam(net.parameters(), lr=c.lr)
-    rng = np.random.default_rng(np.random.SeedSequence(c.seed, spawn_key=(0x6D6C65,)))
+    rng = numpy_rng(c.seed, 0x6D6C65)  # "mle"
     xs, ys = torch.from_numpy(train_s).float(), torch.from_numpy(train_a)
     xv, yv = torch.from_numpy(val_s).float(), torch.from_numpy(val_a)
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -66,26 +66,52 @@ def write(table: pa.Table, path: str | Path) -> None:
         pq.write_table(table, tmp, compression="zstd")
 
 
-def read(path: str | Path, with_action: bool = False) -> pa.Table:
-    """Read a table, checking its schema; one-line errors name the file."""
+def read(path: str | Path, with_action: bool = False,
+         columns: Sequence[str] | None = None) -> pa.Table:
+    """Read a table (all of it, or only ``columns``), checking the schema of what is read.
+
+    The one Parquet reader of the project (stages, agents' human data, reward learning). Checks:
+    each column has its SCHEMA type (``action`` included when ``with_action`` or requested), no
+    nulls, and state columns hold 0/1 bits. Errors are one line naming the file.
+    """
     path = Path(path)
     if not path.exists():
         raise DpwaError(f"{path}: table not found (run `dvc repro` for the stage that builds it)")
     try:
-        table = pq.read_table(path)
+        schema = pq.read_schema(path)
     except (pa.ArrowInvalid, OSError) as exc:
         raise DpwaError(f"{path}: not a readable Parquet file ({exc})") from None
-    expected = SCHEMA_WITH_ACTION if with_action else SCHEMA
+    if columns is None:
+        expected = list(SCHEMA_WITH_ACTION if with_action else SCHEMA)
+    else:
+        expected = [_field(path, name) for name in columns]
     for field in expected:
-        if field.name not in table.schema.names or table.schema.field(field.name).type != field.type:
+        if field.name not in schema.names or schema.field(field.name).type != field.type:
             raise DpwaError(f"{path}: expected column {field.name} of type {field.type}")
+    try:
+        table = pq.read_table(path, columns=None if columns is None else list(columns))
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise DpwaError(f"{path}: not a readable Parquet file ({exc})") from None
+    for field in expected:
+        col = table.column(field.name)
+        if col.null_count:
+            raise DpwaError(f"{path}: column {field.name}: {col.null_count} null rows")
+        if field.type == STATE_TYPE and len(col) and states(table, field.name).max() > 1:
+            raise DpwaError(f"{path}: column {field.name}: expected 0/1 bits")
     return table
+
+
+def _field(path: Path, name: str) -> pa.Field:
+    if name not in SCHEMA_WITH_ACTION.names:
+        raise DpwaError(f"{path}: no column {name} in the table schema "
+                        f"({', '.join(SCHEMA_WITH_ACTION.names)})")
+    return SCHEMA_WITH_ACTION.field(name)
 
 
 def states(table: pa.Table, column: str = "state") -> np.ndarray:
     """The (N, 392) uint8 matrix of a state column, without copying row by row."""
     col = table.column(column).combine_chunks()
-    return col.values.to_numpy(zero_copy_only=False).reshape(-1, STATE_DIM)
+    return col.flatten().to_numpy(zero_copy_only=False).reshape(-1, STATE_DIM)
 
 
 def metadata(table: pa.Table) -> dict[str, str]:

@@ -21,8 +21,8 @@ from torch.nn import functional as F
 from dpwa_cli import torch_files
 from dpwa_cli.configs import from_mapping
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.reward.data import STATE_DIM
-from dpwa_cli.reward.seeding import deterministic, make_generator, seeded_init
+from dpwa_cli.multiwoz.state import STATE_DIM
+from dpwa_cli.seeding import deterministic, seeded_init, torch_generator
 
 FORMAT = "dpwa-autoencoder/1"
 KINDS = ("vae", "ae")
@@ -148,7 +148,7 @@ def train_autoencoder(
         raise DpwaError("autoencoder: empty train or val states")
     with seeded_init(config.seed):
         model = Autoencoder(config)
-    gen = make_generator(config.seed)
+    gen = torch_generator(config.seed)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     x_all = torch.from_numpy(np.asarray(train_states, dtype=np.float32))
     n = x_all.shape[0]

@@ -2,6 +2,7 @@
 
 The tables hold one row per system turn (DESIGN §2); reward learning needs only the 392-bit state,
 the action index and the dialogue's goal domains (to hold a domain out for the transfer variant).
+They are read (and checked) by the project's one table reader, :func:`dpwa_cli.data.tables.read`.
 """
 
 from __future__ import annotations
@@ -12,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dpwa_cli.data import tables
 from dpwa_cli.errors import DpwaError
-
-STATE_DIM = 392
 
 
 @dataclass(frozen=True)
@@ -43,40 +43,9 @@ def domain_mask(domains: Sequence[Sequence[str]], wanted: Iterable[str]) -> np.n
                        count=len(domains))
 
 
-def _read(path: Path, columns: list[str]):
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    try:
-        return pq.read_table(path, columns=columns)
-    except FileNotFoundError:
-        raise DpwaError(f"{path}: file not found (run the stage that builds it)") from None
-    except (OSError, ValueError, pa.ArrowException) as e:
-        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise DpwaError(f"{path}: expected a Parquet table with columns "
-                        f"{', '.join(columns)} ({msg})") from None
-
-
-def _states(path: Path, table) -> np.ndarray:
-    import pyarrow as pa
-
-    state = table.column("state").combine_chunks()
-    if not pa.types.is_fixed_size_list(state.type) or state.type.list_size != STATE_DIM:
-        raise DpwaError(f"{path}: column state: expected fixed_size_list<uint8>[{STATE_DIM}], "
-                        f"got {state.type}")
-    if state.null_count:
-        raise DpwaError(f"{path}: column state: {state.null_count} null rows")
-    bits = state.flatten().to_numpy(zero_copy_only=False)
-    states = np.ascontiguousarray(bits.reshape(-1, STATE_DIM).astype(np.uint8, copy=False))
-    if states.size and states.max() > 1:
-        raise DpwaError(f"{path}: column state: expected 0/1 bits")
-    return states
-
-
 def load_states(parquet_path: str | Path) -> np.ndarray:
     """The (N, 392) uint8 ``state`` column of a table (the autoencoders need nothing else)."""
-    path = Path(parquet_path)
-    return _states(path, _read(path, ["state"]))
+    return tables.states(tables.read(parquet_path, columns=["state"]))
 
 
 def load_pairs(
@@ -87,18 +56,10 @@ def load_pairs(
     Rows of dialogues whose goal touches any of ``exclude_domains`` are dropped. Returns
     (states (N, 392) uint8, actions (N,) int64, domains (N tuples of lower-case names)).
     """
-    import pyarrow as pa
-
     path = Path(parquet_path)
-    table = _read(path, ["state", "action", "domains"])
-    states = _states(path, table)
-    action = table.column("action")
-    if action.null_count:
-        raise DpwaError(f"{path}: column action: {action.null_count} null rows (expected an "
-                        "index into the action vocabulary on every row)")
-    if not pa.types.is_integer(action.type):
-        raise DpwaError(f"{path}: column action: expected integers, got {action.type}")
-    actions = action.to_numpy().astype(np.int64)
+    table = tables.read(path, columns=["state", "action", "domains"])
+    states = tables.states(table)
+    actions = table.column("action").to_numpy().astype(np.int64)
     if actions.size and actions.min() < 0:
         raise DpwaError(f"{path}: column action: negative index {int(actions.min())}")
 

@@ -34,8 +34,6 @@ Choices (documented here, summarised in DESIGN §3):
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import sys
 from collections.abc import Mapping
@@ -47,13 +45,15 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from dpwa_cli import torch_files
-from dpwa_cli.atomic import write_text
+from dpwa_cli import checkpoints, torch_files
+from dpwa_cli.checkpoints import StaleResume
 from dpwa_cli.configs import from_mapping
+from dpwa_cli.curves import write_curve
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.multiwoz.state import STATE_DIM
 from dpwa_cli.reward.autoencoder import Autoencoder, autoencoder_payload, embed
-from dpwa_cli.reward.data import STATE_DIM, Pairs, domain_mask
-from dpwa_cli.reward.seeding import deterministic, make_generator, seeded_init
+from dpwa_cli.reward.data import Pairs, domain_mask
+from dpwa_cli.seeding import deterministic, seeded_init, torch_generator
 
 MODEL_FORMAT = "dpwa-reward/1"
 CHECKPOINT_FORMAT = "dpwa-reward-checkpoint/1"
@@ -61,8 +61,6 @@ ACTION_REPRS = ("onehot", "factored")
 G_LOSSES = ("nonsaturating", "paper")
 OPTIMIZERS = ("adam", "rmsprop")
 LEAKY_SLOPE = 0.2
-CURVE_COLUMNS = ("epoch", "d_real_val", "d_fake_val", "d_swapped_val", "g_loss", "d_loss",
-                 "auc_val")
 
 
 @dataclass(frozen=True)
@@ -296,19 +294,10 @@ def action_table(config: GanConfig, n_actions: int, action_matrix: np.ndarray | 
 
 
 def _fingerprint(config: GanConfig, arrays: list[np.ndarray], encoder: Autoencoder) -> str:
-    """Hash of everything a checkpoint depends on except the epoch budget."""
-    h = hashlib.sha256()
+    """The resume fingerprint: everything a checkpoint depends on except the epoch budget."""
     cfg = config.to_dict()
     cfg.pop("epochs")
-    h.update(json.dumps(cfg, sort_keys=True).encode())
-    for a in arrays:
-        a = np.ascontiguousarray(a)
-        h.update(str((a.dtype.str, a.shape)).encode())
-        h.update(a.tobytes())
-    for k, v in sorted(encoder.state_dict().items()):
-        h.update(k.encode())
-        h.update(v.detach().numpy().tobytes())
-    return h.hexdigest()
+    return checkpoints.fingerprint(cfg, arrays, encoder.state_dict())
 
 
 def _make_optimizer(config: GanConfig, params) -> torch.optim.Optimizer:
@@ -331,7 +320,7 @@ class _Trainer:
         self.g_opt = _make_optimizer(config, self.gen_net.parameters())
         self.d_opt = _make_optimizer(config, self.disc.parameters())
         self.history = HistoryBuffer(config.history_size, latent)
-        self.rng = make_generator(config.seed)
+        self.rng = torch_generator(config.seed)
         self.shares = (config.neg_generated, config.neg_swapped, config.neg_history)
 
     def _repr(self, onehot: torch.Tensor) -> torch.Tensor:
@@ -409,7 +398,7 @@ def _evaluate(tr: _Trainer, val_emb: torch.Tensor, val_act: torch.Tensor,
     tr.disc.eval()
     d_real = torch.sigmoid(tr.disc(val_emb, tr.table[val_act])).numpy()
     d_swap = torch.sigmoid(tr.disc(val_emb, tr.table[val_swapped])).numpy()
-    eval_rng = make_generator(cfg.seed + 1)  # same fake pairs every epoch; training RNG untouched
+    eval_rng = torch_generator(cfg.seed + 1)  # same fake pairs every epoch; training RNG untouched
     emb, oh = tr.gen_net(cfg.n_eval_generated, eval_rng)
     d_fake = torch.sigmoid(tr.disc(emb, tr._repr(oh))).numpy()
     tr.disc.train()
@@ -443,14 +432,6 @@ def _check_pairs(p: Pairs, n_actions: int, what: str) -> None:
                         f"[0, {n_actions})")
 
 
-def _write_curve(path: Path, rows: list[dict]) -> None:
-    cols = list(rows[0]) if rows else list(CURVE_COLUMNS)
-    lines = ["\t".join(cols)]
-    for r in rows:
-        lines.append("\t".join(str(r[c]) if c == "epoch" else f"{r[c]:.6g}" for c in cols))
-    write_text(path, "\n".join(lines) + "\n")
-
-
 def train_reward(
     train: Pairs,
     val: Pairs,
@@ -468,8 +449,9 @@ def train_reward(
 
     Training dialogues touching ``config.exclude_domains`` are dropped (needs ``train.domains``).
     A checkpoint written every epoch lets an interrupted run continue from its last epoch with
-    exactly the result of an uninterrupted one; a checkpoint made from other inputs or settings
-    (other than a smaller ``epochs``) is ignored. Deterministic on CPU for ``config.seed``.
+    exactly the result of an uninterrupted one; a checkpoint the shared resume scheme refuses
+    (:mod:`dpwa_cli.checkpoints`: made from other inputs or settings, other than a smaller
+    ``epochs``) or one of more epochs is ignored. Deterministic on CPU for ``config.seed``.
     """
     out_dir = Path(out_dir)
     curve_path = Path(curve_path) if curve_path is not None else out_dir / "curve.tsv"
@@ -495,7 +477,7 @@ def train_reward(
     val_emb = embed(encoder, val.states)
     train_act = torch.from_numpy(train.actions.astype(np.int64))
     val_act = torch.from_numpy(val.actions.astype(np.int64))
-    val_swapped = swap_actions(val_act, n_actions, make_generator(config.seed + 2))
+    val_swapped = swap_actions(val_act, n_actions, torch_generator(config.seed + 2))
     fingerprint = _fingerprint(
         config, [train.states, train.actions, val.states, val.actions, table.numpy()], encoder)
 
@@ -503,12 +485,13 @@ def train_reward(
     rows: list[dict] = []
     ckpt_path = out_dir / "checkpoint.pt"
     if resume and ckpt_path.is_file():
-        ckpt = _load_checkpoint(ckpt_path)
-        if ckpt.get("fingerprint") != fingerprint:
-            _say(progress, f"{ckpt_path}: made from other inputs or settings; starting afresh")
-        elif int(ckpt["epoch"]) > config.epochs:
-            _say(progress, f"{ckpt_path}: has {ckpt['epoch']} epochs > {config.epochs}; "
-                 "starting afresh")
+        ckpt = checkpoints.load(ckpt_path, CHECKPOINT_FORMAT)
+        try:
+            checkpoints.check_resume(ckpt_path, ckpt, fingerprint)
+            if int(ckpt["epoch"]) > config.epochs:
+                raise StaleResume(f"{ckpt_path}: has {ckpt['epoch']} epochs > {config.epochs}")
+        except StaleResume as stale:
+            _say(progress, f"{stale}; starting afresh")
         else:
             tr.load_state_dict(ckpt["state"])
             rows = [dict(r) for r in ckpt["rows"]]
@@ -542,7 +525,7 @@ def train_reward(
                    "d_loss": d_sum / d_n, "auc_val": ev["auc_val"]}
             row.update({f"auc_val_{name}": ev[f"auc_val_{name}"] for name in groups})
             rows.append(row)
-            _save_checkpoint(ckpt_path, {"format": CHECKPOINT_FORMAT, "fingerprint": fingerprint,
+            torch_files.save(ckpt_path, {"format": CHECKPOINT_FORMAT, "fingerprint": fingerprint,
                                          "epoch": epoch, "state": tr.state_dict(), "rows": rows})
             _say(progress, f"epoch {epoch}/{config.epochs}  " + "  ".join(
                 f"{k} {v:.4f}" for k, v in row.items() if k != "epoch"))
@@ -563,7 +546,7 @@ def train_reward(
     })
     for name, mask in groups.items():
         metrics[f"n_val_{name}"] = int(mask.sum())
-    _write_curve(curve_path, rows)
+    write_curve(curve_path, rows)
     payload = {
         "format": MODEL_FORMAT,
         "config": config.to_dict(),
@@ -583,14 +566,3 @@ def train_reward(
 def _say(progress: bool, msg: str) -> None:
     if progress:
         print(f"[reward] {msg}", file=sys.stderr)
-
-
-def _save_checkpoint(path: Path, payload: dict) -> None:
-    torch_files.save(path, payload)
-
-
-def _load_checkpoint(path: Path) -> dict:
-    ckpt = torch_files.load(path, "reward checkpoint")
-    if ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise DpwaError(f"{path}: expected a {CHECKPOINT_FORMAT} checkpoint; delete it")
-    return ckpt

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.reward.data import STATE_DIM
+from dpwa_cli.multiwoz.state import STATE_DIM
 
 LOG_CLAMP = (1e-7, 1.0 - 1e-7)
 
