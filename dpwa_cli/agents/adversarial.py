@@ -27,7 +27,8 @@ are clipped to ±``adv_reward_clip``; the number of D steps per batch stays the 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, NamedTuple
+from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -35,13 +36,39 @@ import torch.nn.functional as F
 from torch import nn
 
 from dpwa_cli.agents.buffers import HumanData
-from dpwa_cli.agents.networks import configure_torch, mlp, policy_net
+from dpwa_cli.agents.evaluation import EpisodeStream
+from dpwa_cli.agents.networks import configure_torch, mlp, numpy_forward, numpy_weights, policy_net
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.reward.gan import roc_auc
 
-if TYPE_CHECKING:
-    from dpwa_cli.agents.ppo import PPOConfig
 
-KINDS = ("gail", "airl")
+@dataclass(frozen=True)
+class AdversaryConfig:
+    """The adversary's settings. They are fields of the ``ppo`` params group (and of
+    ``ppo.PPOConfig``, which validates them); :meth:`of` picks them out of it."""
+
+    gamma: float  # AIRL's shaping discount (PPO's)
+    gail_reward: str  # "log_d" or "d"
+    disc_hidden: int  # GAIL discriminator hidden units
+    airl_hidden: int  # AIRL g and h hidden units
+    disc_lr: float  # Adam, β (0.5, 0.999)
+    disc_batch: int  # transitions of each side per step
+    disc_updates: int  # steps per RL round (:meth:`Adversary.rl_round`)
+    disc_grad_clip: float  # grad-norm clip (0: off)
+    disc_gate_accuracy: float  # RL: skip a step when D is this accurate (1.0: never)
+    adv_reward_clip: float  # rewards clipped to ± this (0: off)
+    disc_pretrain_steps: int  # pre-training: at most this many steps ...
+    disc_pretrain_eval_every: int  # ... measuring the held-out AUC this often ...
+    disc_pretrain_patience: int  # ... and stopping after this many without a better one
+    disc_target_auc: float  # reported: whether pre-training separated the two
+    threads: int  # torch intra-op threads
+
+    @classmethod
+    def of(cls, config) -> AdversaryConfig:
+        """``config`` itself if it is one, else its fields of these names (a ``PPOConfig``)."""
+        if isinstance(config, cls):
+            return config
+        return cls(**{f.name: getattr(config, f.name) for f in fields(cls)})
 
 
 class Transitions(NamedTuple):
@@ -58,23 +85,52 @@ def _state_action(states: torch.Tensor, actions: torch.Tensor, n_actions: int) -
     return torch.cat([states, F.one_hot(actions, n_actions).to(states.dtype)], dim=1)
 
 
-class GailDiscriminator(nn.Module):
+class Discriminator(nn.Module):
+    """What GAIL and AIRL differ in: the logit of "human" for a transition, and the RL reward
+    (before clipping) it pays."""
+
+    def logits(self, b: Transitions) -> torch.Tensor:
+        raise NotImplementedError
+
+    def reward(self, b: Transitions, c: AdversaryConfig) -> torch.Tensor:
+        raise NotImplementedError
+
+
+class GailDiscriminator(Discriminator):
+    """logit = MLP(state ⊕ onehot(action)); reward log D or D (``gail_reward``)."""
+
     def __init__(self, dims: tuple[int, int], hidden: int, generator: torch.Generator):
         super().__init__()
         self.n_actions = dims[1]
         self.net = mlp([sum(dims), hidden, 1], generator)
 
+    @classmethod
+    def build(cls, dims: tuple[int, int], c: AdversaryConfig,
+              generator: torch.Generator) -> GailDiscriminator:
+        return cls(dims, c.disc_hidden, generator)
+
     def logits(self, b: Transitions) -> torch.Tensor:
         return self.net(_state_action(b.states, b.actions, self.n_actions)).squeeze(1)
 
+    def reward(self, b: Transitions, c: AdversaryConfig) -> torch.Tensor:
+        logits = self.logits(b)
+        return F.logsigmoid(logits) if c.gail_reward == "log_d" else torch.sigmoid(logits)
 
-class AirlDiscriminator(nn.Module):
+
+class AirlDiscriminator(Discriminator):
+    """f = g(s, a) + γ(1 − done) h(s') − h(s); logit and reward f − log π(a|s)."""
+
     def __init__(self, dims: tuple[int, int], hidden: int, gamma: float,
                  generator: torch.Generator):
         super().__init__()
         self.n_actions, self.gamma = dims[1], gamma
         self.g = mlp([sum(dims), hidden, 1], generator)  # reward term g(s, a)
         self.h = mlp([dims[0], hidden, 1], generator)  # shaping term h(s)
+
+    @classmethod
+    def build(cls, dims: tuple[int, int], c: AdversaryConfig,
+              generator: torch.Generator) -> AirlDiscriminator:
+        return cls(dims, c.airl_hidden, c.gamma, generator)
 
     def f(self, b: Transitions) -> torch.Tensor:
         g = self.g(_state_action(b.states, b.actions, self.n_actions)).squeeze(1)
@@ -84,18 +140,28 @@ class AirlDiscriminator(nn.Module):
     def logits(self, b: Transitions) -> torch.Tensor:
         return self.f(b) - b.logp
 
+    def reward(self, b: Transitions, c: AdversaryConfig) -> torch.Tensor:
+        return self.f(b) - b.logp
+
+
+DISCRIMINATORS: dict[str, type[GailDiscriminator] | type[AirlDiscriminator]] = {
+    "gail": GailDiscriminator, "airl": AirlDiscriminator}
+KINDS = tuple(DISCRIMINATORS)
+
 
 class Adversary:
-    """A GAIL or AIRL discriminator with its optimiser."""
+    """A GAIL or AIRL discriminator with its optimiser: all PPO uses of either (:meth:`reward`,
+    :meth:`rl_round`, :meth:`state_dict` / :meth:`load_state_dict`, :meth:`load_net`).
 
-    def __init__(self, kind: str, c: PPOConfig, dims: tuple[int, int],
-                 generator: torch.Generator):
+    ``config`` is an :class:`AdversaryConfig` or anything carrying its fields (a ``PPOConfig``).
+    """
+
+    def __init__(self, kind: str, config, dims: tuple[int, int], generator: torch.Generator):
         if kind not in KINDS:
             raise DpwaError(f"adversary kind {kind!r}: expected one of {KINDS}")
-        self.kind, self.c = kind, c
-        self.net = (GailDiscriminator(dims, c.disc_hidden, generator) if kind == "gail"
-                    else AirlDiscriminator(dims, c.airl_hidden, c.gamma, generator))
-        self.opt = torch.optim.Adam(self.net.parameters(), lr=c.disc_lr, betas=(0.5, 0.999))
+        self.kind, self.c = kind, AdversaryConfig.of(config)
+        self.net = DISCRIMINATORS[kind].build(dims, self.c, generator)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=self.c.disc_lr, betas=(0.5, 0.999))
         self.skipped = 0  # gated (skipped) update steps, a diagnostic
 
     def update(self, real: Transitions, fake: Transitions, gate: bool = True) -> float:
@@ -120,16 +186,24 @@ class Adversary:
         self.opt.step()
         return float(loss.detach())
 
+    def rl_round(self, batch: Transitions, human: HumanData, actor: nn.Module,
+                 rng: np.random.Generator) -> tuple[float, float]:
+        """The discriminator's turn in RL: ``disc_updates`` gated steps, each on ``disc_batch``
+        transitions drawn from the policy's ``batch`` against as many human ones. Returns mean D
+        on the last step's human and policy transitions."""
+        for _ in range(self.c.disc_updates):
+            fake_idx = rng.integers(0, len(batch.actions), self.c.disc_batch)
+            fake = Transitions(*(t[fake_idx] for t in batch))
+            real = human_batch(human, rng.integers(0, len(human), self.c.disc_batch), actor)
+            self.update(real, fake)
+        return self.d(real), self.d(fake)
+
     @torch.no_grad()
     def reward(self, b: Transitions) -> np.ndarray:
         """GAIL: log D (or D); AIRL: f − log π. Clipped to ±``adv_reward_clip`` (0: off) so one
         confident discriminator output cannot dominate a batch's advantages."""
         clip = self.c.adv_reward_clip
-        if self.kind == "airl":
-            r = self.net.f(b) - b.logp
-        else:
-            logits = self.net.logits(b)
-            r = F.logsigmoid(logits) if self.c.gail_reward == "log_d" else torch.sigmoid(logits)
+        r = self.net.reward(b, self.c)
         return (r.clamp(-clip, clip) if clip > 0 else r).numpy()
 
     @torch.no_grad()
@@ -189,9 +263,6 @@ def rollouts(policy: Mapping[str, torch.Tensor], env, frames: int, run_seed: int
     """The ``policy``'s own transitions in the simulator, actions sampled as PPO samples them:
     whole episodes until at least ``frames`` frames (the negatives the paper pre-trains against,
     "negative examples from the pre-trained dialogue agents")."""
-    from dpwa_cli.agents.evaluation import EpisodeStream
-    from dpwa_cli.agents.networks import numpy_forward, numpy_weights
-
     weights = numpy_weights(policy_net(policy, "pretrain policy").state_dict())
     rng = np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(0x726F6C,)))
     stream = EpisodeStream(env, run_seed)
@@ -219,15 +290,13 @@ def _all(data: HumanData, actor: nn.Module) -> Transitions:
 @torch.no_grad()
 def separation(adversary: Adversary, human: Transitions, policy: Transitions) -> dict:
     """Mean D on human and policy transitions, and the AUC of the logits (human = positive)."""
-    from dpwa_cli.reward.gan import roc_auc
-
     lh, lp = adversary.net.logits(human), adversary.net.logits(policy)
     return {"d_human": float(torch.sigmoid(lh).mean()), "d_policy": float(torch.sigmoid(lp).mean()),
             "auc": roc_auc(lh.numpy(), lp.numpy())}
 
 
 def pretrain_discriminator(kind: str, human: HumanData, policy: Mapping[str, torch.Tensor],
-                           config: PPOConfig, seed: int, *, fake: HumanData | None = None,
+                           config, seed: int, *, fake: HumanData | None = None,
                            val_human: HumanData | None = None,
                            val_fake: HumanData | None = None) -> tuple[dict, dict]:
     """Pre-train a GAIL/AIRL discriminator: human transitions (label 1) against the ``policy``'s.
@@ -240,9 +309,11 @@ def pretrain_discriminator(kind: str, human: HumanData, policy: Mapping[str, tor
     the best-AUC discriminator is kept and training stops after ``disc_pretrain_patience``
     measurements without a better one.
 
+    ``config`` is an :class:`AdversaryConfig` or anything carrying its fields (a ``PPOConfig``).
     Returns (discriminator state_dict for ``ppo.train(discriminator_init=...)``, metrics: steps,
     final loss, D on human / policy training pairs and, when held out, D and AUC on those).
     """
+    config = AdversaryConfig.of(config)
     configure_torch(config.threads)
     actor = policy_net(policy, "pretrain policy")
     dims = (actor[0].in_features, actor[-1].out_features)

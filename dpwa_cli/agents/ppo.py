@@ -22,7 +22,7 @@ cross-entropy steps on human (s, a) batches with the actor's optimiser. ``rl_upd
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -30,26 +30,15 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from dpwa_cli.agents.adversarial import Adversary, Transitions, human_batch, sample_actions
+from dpwa_cli.agents.adversarial import (
+    Adversary,
+    AdversaryConfig,
+    Transitions,
+    sample_actions,
+)
 from dpwa_cli.agents.buffers import HumanData
-from dpwa_cli.agents.checkpoint import (
-    RESUME_FORMAT,
-    RunFiles,
-    better,
-    load_resume,
-    save_checkpoint,
-    save_policy,
-    write_curve,
-)
-from dpwa_cli.agents.evaluation import (
-    EnvFn,
-    EpisodeStream,
-    RewardFn,
-    RunningMeans,
-    eval_goal_seeds,
-    run_episodes,
-    space_dims,
-)
+from dpwa_cli.agents.evaluation import EnvFn, EpisodeStream, RewardFn, RunningMeans, space_dims
+from dpwa_cli.agents.loop import RunRecord
 from dpwa_cli.agents.networks import (
     configure_torch,
     mlp,
@@ -155,6 +144,199 @@ def _step(opt: torch.optim.Optimizer, net: nn.Module, loss: torch.Tensor, max_no
     opt.step()
 
 
+STATS = ("train_return", "train_success", "train_bonus", "actor_loss", "critic_loss", "entropy",
+         "tf_loss", "d_human", "d_policy")
+
+
+@dataclass
+class PPORun:
+    """The state of one PPO run: what resume.pt holds (networks, optimisers, adversary, ``rng``,
+    the episode stream, counters) and the numpy buffers of the batch being collected.
+
+    Seeding: torch (the generator of :func:`new_run`) draws only the initial weights; all later
+    randomness is ``rng``."""
+
+    c: PPOConfig
+    actor: nn.Sequential
+    critic: nn.Sequential
+    actor_opt: torch.optim.Optimizer
+    critic_opt: torch.optim.Optimizer
+    adversary: Adversary | None
+    rng: np.random.Generator
+    stream: EpisodeStream
+    stats: RunningMeans = field(default_factory=lambda: RunningMeans(STATS))
+    frame: int = 0
+    batches: int = 0
+    episodes: int = 0
+    ep_return: float = 0.0
+    baseline_history: list[float] = field(default_factory=list)  # "learned": batch means of log D
+
+    def __post_init__(self) -> None:
+        self.actor_np = numpy_weights(self.actor.state_dict())  # views: follow in-place updates
+        state_dim = space_dims(self.stream.env)[0]
+        self.obs = np.zeros((self.c.batch_frames, state_dim), np.uint8)
+        self.next_obs = np.zeros_like(self.obs)
+        self.actions = np.zeros(self.c.batch_frames, np.int64)
+        self.env_rewards = np.zeros(self.c.batch_frames, np.float32)
+        self.dones = np.zeros(self.c.batch_frames, np.float32)
+
+    def greedy(self, obs: np.ndarray) -> int:
+        return int(numpy_forward(self.actor_np, obs).argmax())
+
+    def counters(self) -> dict:
+        return {"batches": self.batches, "episodes": self.episodes, "ep_return": self.ep_return,
+                "baseline_history": self.baseline_history}
+
+    def state_dict(self) -> dict:
+        """Networks, optimisers and the stream, as resume.pt stores them (after the counters)."""
+        return {"stream": self.stream.state_dict(),
+                "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                "actor_opt": self.actor_opt.state_dict(),
+                "critic_opt": self.critic_opt.state_dict(),
+                "adversary": self.adversary.state_dict() if self.adversary is not None else None}
+
+    def load_state_dict(self, saved: Mapping) -> None:
+        """Continue from a resume.pt payload (:meth:`counters`, ``rng`` and :meth:`state_dict`)."""
+        self.rng.bit_generator.state = saved["rng"]
+        self.actor.load_state_dict(saved["actor"])
+        self.critic.load_state_dict(saved["critic"])
+        self.actor_opt.load_state_dict(saved["actor_opt"])
+        self.critic_opt.load_state_dict(saved["critic_opt"])
+        if self.adversary is not None:
+            self.adversary.load_state_dict(saved["adversary"])
+        self.stream.load_state_dict(saved["stream"])
+        self.frame, self.batches, self.episodes = saved["frame"], saved["batches"], saved["episodes"]
+        self.ep_return, self.baseline_history = saved["ep_return"], list(saved["baseline_history"])
+
+
+def new_run(c: PPOConfig, stream: EpisodeStream, seed: int,
+          init_policy: Mapping[str, torch.Tensor] | None,
+          discriminator_init: Mapping[str, torch.Tensor] | None) -> PPORun:
+    """A fresh run: actor and critic initialised from ``seed`` (the actor then replaced by
+    ``init_policy`` if given), their optimisers, the gail/airl adversary and ``rng``."""
+    state_dim, n_actions = dims = space_dims(stream.env)
+    generator = torch.Generator().manual_seed(seed)
+    actor = mlp([state_dim, c.hidden, n_actions], generator)
+    critic = mlp([state_dim, c.hidden, 1], generator)
+    if init_policy is not None:
+        actor = policy_net(init_policy, "init_policy", dims)
+    actor_opt = torch.optim.RMSprop(actor.parameters(), lr=c.actor_lr)
+    critic_opt = torch.optim.Adam(critic.parameters(), lr=c.critic_lr)
+    adversary = None
+    if c.reward in ("gail", "airl"):
+        adversary = Adversary(c.reward, AdversaryConfig.of(c), dims, generator)
+        if discriminator_init is not None:
+            adversary.load_net(discriminator_init, "discriminator_init")
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x70706F,)))
+    return PPORun(c, actor, critic, actor_opt, critic_opt, adversary, rng, stream)
+
+
+def rollout(run: PPORun, n: int) -> Transitions:
+    """Collect ``n`` env frames with actions sampled from the current actor; the batch, with
+    log π(a|s) under that actor."""
+    stream, stats = run.stream, run.stats
+    for t in range(n):
+        logits = numpy_forward(run.actor_np, stream.obs)
+        probs = np.exp(logits - logits.max())
+        run.obs[t] = stream.obs
+        run.actions[t] = sample_actions((probs / probs.sum())[None], run.rng)[0]
+        run.next_obs[t], run.env_rewards[t], done, info = stream.step(int(run.actions[t]))
+        run.dones[t] = done
+        run.frame += 1
+        run.ep_return += float(run.env_rewards[t])
+        if done:
+            run.episodes += 1
+            stats.add("train_return", run.ep_return)
+            if info.get("success") is not None:
+                stats.add("train_success", float(info["success"]))
+            run.ep_return = 0.0
+            stream.reset()
+    states = torch.from_numpy(run.obs[:n]).float()
+    a = torch.from_numpy(run.actions[:n].copy())
+    with torch.no_grad():
+        logp = torch.log_softmax(run.actor(states), dim=1).gather(1, a[:, None]).squeeze(1)
+    return Transitions(states, a, torch.from_numpy(run.next_obs[:n]).float(),
+                       torch.from_numpy(run.dones[:n].copy()), logp)
+
+
+def batch_rewards(run: PPORun, batch: Transitions, reward_fn: RewardFn | None) -> torch.Tensor:
+    """The batch's rewards by ``c.reward`` (see the module docstring)."""
+    c, n = run.c, len(batch.actions)
+    r_env = torch.from_numpy(run.env_rewards[:n].copy())
+    if c.reward == "learned":
+        bonus = np.asarray(reward_fn(run.obs[:n], run.actions[:n]), np.float32)
+        run.stats.add("train_bonus", bonus.sum(), n)
+        run.baseline_history.append(float(bonus.mean()))
+        del run.baseline_history[:-c.baseline_window]
+        if c.learned_baseline and len(run.baseline_history) > 3:
+            bonus = bonus - np.float32(np.mean(run.baseline_history))
+        return r_env + torch.from_numpy(bonus)
+    if run.adversary is not None:
+        adv_r = torch.from_numpy(run.adversary.reward(batch))
+        run.stats.add("train_bonus", float(adv_r.sum()), n)
+        return adv_r + r_env if c.add_env_reward else adv_r
+    return r_env
+
+
+def advantage(run: PPORun, batch: Transitions,
+              rewards: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(GAE(λ) advantages, standardised; the critic's targets) under the current critic."""
+    c = run.c
+    with torch.no_grad():
+        values = run.critic(batch.states).squeeze(1)
+        next_values = run.critic(batch.next_states).squeeze(1)
+    advantages = torch.from_numpy(gae(rewards.numpy(), values.numpy(), next_values.numpy(),
+                                      batch.dones.numpy(), c.gamma, c.gae_lambda))
+    returns = advantages + values
+    if len(batch.actions) > 1:
+        advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+    return advantages, returns
+
+
+def update(run: PPORun, batch: Transitions, advantages: torch.Tensor,
+           returns: torch.Tensor) -> None:
+    """``epochs`` passes over shuffled minibatches: the clipped surrogate with an entropy bonus
+    for the actor (not during the critic warm-up), MSE to ``returns`` for the critic."""
+    c, stats = run.c, run.stats
+    n = len(batch.actions)
+    train_actor = run.episodes >= c.critic_warmup_episodes
+    for _ in range(c.epochs):
+        order = run.rng.permutation(n)
+        for first in range(0, n, c.minibatch_size):
+            idx = torch.from_numpy(order[first:first + c.minibatch_size])
+            if train_actor:
+                logp_all = torch.log_softmax(run.actor(batch.states[idx]), dim=1)
+                logp = logp_all.gather(1, batch.actions[idx, None]).squeeze(1)
+                ratio = torch.exp(logp - batch.logp[idx])
+                adv = advantages[idx]
+                surrogate = torch.min(ratio * adv, ratio.clamp(1 - c.clip, 1 + c.clip) * adv)
+                entropy = -(logp_all.exp() * logp_all).sum(dim=1).mean()
+                actor_loss = -surrogate.mean() - c.entropy_coef * entropy
+                _step(run.actor_opt, run.actor, actor_loss, c.max_grad_norm)
+                stats.add("actor_loss", float(actor_loss.detach()))
+                stats.add("entropy", float(entropy.detach()))
+            critic_loss = F.mse_loss(run.critic(batch.states[idx]).squeeze(1), returns[idx])
+            _step(run.critic_opt, run.critic, critic_loss, c.max_grad_norm)
+            stats.add("critic_loss", float(critic_loss.detach()))
+
+
+def teacher_forcing(run: PPORun, human: HumanData) -> None:
+    """``teacher_forcing_steps`` cross-entropy steps of the actor on human (s, a) batches."""
+    c = run.c
+    for _ in range(c.teacher_forcing_steps):
+        idx = run.rng.integers(0, len(human), c.teacher_forcing_batch)
+        s = torch.from_numpy(human.states[idx]).float()
+        loss = F.cross_entropy(run.actor(s), torch.from_numpy(human.actions[idx]))
+        _step(run.actor_opt, run.actor, loss, c.max_grad_norm)
+        run.stats.add("tf_loss", float(loss.detach()))
+
+
+def evaluate(run: PPORun, record: RunRecord, finished: bool) -> None:
+    """A learning-curve row for the greedy actor, best/last checkpoints and resume.pt."""
+    record.evaluate(run.greedy, run.actor.state_dict(), run.frame, run.episodes, run.stats,
+                    finished, rng=run.rng, counters=run.counters(), state=run.state_dict())
+
+
 def train(env_fn: EnvFn, config: PPOConfig, seed: int, out_dir: Path, *,
           reward_fn: RewardFn | None = None, human: HumanData | None = None,
           init_policy: Mapping[str, torch.Tensor] | None = None,
@@ -177,189 +359,41 @@ def train(env_fn: EnvFn, config: PPOConfig, seed: int, out_dir: Path, *,
     if discriminator_init is not None and not adversarial:
         raise DpwaError(f"ppo reward={c.reward!r}: discriminator_init is only for gail/airl")
     configure_torch(c.threads)
-    files = RunFiles(out_dir)
     stream = EpisodeStream(env_fn(seed), seed)
-    eval_env, eval_seeds = env_fn(0), eval_goal_seeds(c.eval_episodes)
-    state_dim, n_actions = dims = space_dims(stream.env)
+    eval_env = env_fn(0)
     if human is not None:
-        human.check_dims(state_dim, n_actions)
-    identity = {"seed": seed, "human": human.fingerprint() if human is not None else None,
-                "init_policy": init_policy is not None,
-                "discriminator_init": discriminator_init is not None}
+        human.check_dims(*space_dims(stream.env))
+    record = RunRecord(out_dir, "ppo", c, {
+        "seed": seed, "human": human.fingerprint() if human is not None else None,
+        "init_policy": init_policy is not None,
+        "discriminator_init": discriminator_init is not None}, eval_env)
+    run = new_run(c, stream, seed, init_policy, discriminator_init)
 
-    # --- seeding: torch draws only the initial weights; all later randomness is `rng` -------
-    generator = torch.Generator().manual_seed(seed)
-    actor = mlp([state_dim, c.hidden, n_actions], generator)
-    critic = mlp([state_dim, c.hidden, 1], generator)
-    if init_policy is not None:
-        actor = policy_net(init_policy, "init_policy", dims)
-    actor_opt = torch.optim.RMSprop(actor.parameters(), lr=c.actor_lr)
-    critic_opt = torch.optim.Adam(critic.parameters(), lr=c.critic_lr)
-    adversary = Adversary(c.reward, c, dims, generator) if adversarial else None
-    if adversary is not None and discriminator_init is not None:
-        adversary.load_net(discriminator_init, "discriminator_init")
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x70706F,)))
-    actor_np = numpy_weights(actor.state_dict())  # views: follow the in-place optimiser updates
-    stats = RunningMeans(["train_return", "train_success", "train_bonus", "actor_loss",
-                          "critic_loss", "entropy", "tf_loss", "d_human", "d_policy"])
-    frame, batches, episodes, ep_return = 0, 0, 0, 0.0
-    baseline_history: list[float] = []
-    curve, best, last = [], None, None
-
-    def greedy(obs: np.ndarray) -> int:
-        return int(numpy_forward(actor_np, obs).argmax())
-
-    def evaluate_and_save(finished: bool) -> None:
-        nonlocal best, last
-        last = {"frames": frame, **run_episodes(greedy, eval_env, eval_seeds)}
-        curve.append({"frames": frame, "episodes": episodes,
-                      **{k: v for k, v in last.items() if k not in ("frames", "episodes")},
-                      **stats.means()})
-        stats.reset()
-        if better(last, best):
-            best = last
-            save_policy(files.best, actor.state_dict(), "ppo", frame, best)
-        write_curve(files.curve, curve)
-        summary = {"seed": seed, "frames": frame, "best": best, "last": last}
-        if finished:
-            save_policy(files.last, actor.state_dict(), "ppo", frame, last)
-        save_checkpoint(files.resume, {
-            "format": RESUME_FORMAT, "config": asdict(c), **identity, "finished": finished,
-            "summary": summary, "frame": frame, "batches": batches, "episodes": episodes,
-            "ep_return": ep_return, "baseline_history": baseline_history, "curve": curve,
-            "best": best, "rng": rng.bit_generator.state, "stream": stream.state_dict(),
-            "actor": actor.state_dict(), "critic": critic.state_dict(),
-            "actor_opt": actor_opt.state_dict(), "critic_opt": critic_opt.state_dict(),
-            "adversary": adversary.state_dict() if adversary is not None else None})
-
-    saved = load_resume(files, c, identity) if resume else None
+    saved = record.resume() if resume else None
     if saved is not None and saved["finished"]:
         return saved["summary"]
     if saved is not None:
-        rng.bit_generator.state = saved["rng"]
-        actor.load_state_dict(saved["actor"])
-        critic.load_state_dict(saved["critic"])
-        actor_opt.load_state_dict(saved["actor_opt"])
-        critic_opt.load_state_dict(saved["critic_opt"])
-        if adversary is not None:
-            adversary.load_state_dict(saved["adversary"])
-        stream.load_state_dict(saved["stream"])
-        frame, batches, episodes = saved["frame"], saved["batches"], saved["episodes"]
-        ep_return, baseline_history = saved["ep_return"], list(saved["baseline_history"])
-        curve, best = saved["curve"], saved["best"]
+        run.load_state_dict(saved)
     else:
         stream.reset()
-        evaluate_and_save(finished=False)  # the warm-start policy: the curve's first row
+        evaluate(run, record, finished=False)  # the warm-start policy: the curve's first row
 
-    obs = np.zeros((c.batch_frames, state_dim), np.uint8)
-    next_obs = np.zeros_like(obs)
-    actions = np.zeros(c.batch_frames, np.int64)
-    env_rewards = np.zeros(c.batch_frames, np.float32)
-    dones = np.zeros(c.batch_frames, np.float32)
-
-    def collect(n: int) -> None:
-        """n env frames with actions sampled from the current actor."""
-        nonlocal frame, episodes, ep_return
-        for t in range(n):
-            logits = numpy_forward(actor_np, stream.obs)
-            probs = np.exp(logits - logits.max())
-            obs[t] = stream.obs
-            actions[t] = sample_actions((probs / probs.sum())[None], rng)[0]
-            next_obs[t], env_rewards[t], done, info = stream.step(int(actions[t]))
-            dones[t] = done
-            frame += 1
-            ep_return += float(env_rewards[t])
-            if done:
-                episodes += 1
-                stats.add("train_return", ep_return)
-                if info.get("success") is not None:
-                    stats.add("train_success", float(info["success"]))
-                ep_return = 0.0
-                stream.reset()
-
-    def rewards_for(batch: Transitions, n: int) -> torch.Tensor:
-        r_env = torch.from_numpy(env_rewards[:n].copy())
-        if c.reward == "learned":
-            bonus = np.asarray(reward_fn(obs[:n], actions[:n]), np.float32)
-            stats.add("train_bonus", bonus.sum(), n)
-            baseline_history.append(float(bonus.mean()))
-            del baseline_history[:-c.baseline_window]
-            if c.learned_baseline and len(baseline_history) > 3:
-                bonus = bonus - np.float32(np.mean(baseline_history))
-            return r_env + torch.from_numpy(bonus)
-        if adversary is not None:
-            adv_r = torch.from_numpy(adversary.reward(batch))
-            stats.add("train_bonus", float(adv_r.sum()), n)
-            return adv_r + r_env if c.add_env_reward else adv_r
-        return r_env
-
-    def update_adversary(batch: Transitions, n: int) -> None:
-        for _ in range(c.disc_updates):
-            fake_idx = rng.integers(0, n, c.disc_batch)
-            fake = Transitions(*(t[fake_idx] for t in batch))
-            real = human_batch(human, rng.integers(0, len(human), c.disc_batch), actor)
-            adversary.update(real, fake)
-        stats.add("d_human", adversary.d(real))
-        stats.add("d_policy", adversary.d(fake))
-
-    def ppo_update(batch: Transitions, rewards: torch.Tensor, n: int) -> None:
-        with torch.no_grad():
-            values = critic(batch.states).squeeze(1)
-            next_values = critic(batch.next_states).squeeze(1)
-        advantages = torch.from_numpy(gae(rewards.numpy(), values.numpy(), next_values.numpy(),
-                                          batch.dones.numpy(), c.gamma, c.gae_lambda))
-        returns = advantages + values
-        if n > 1:
-            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-        train_actor = episodes >= c.critic_warmup_episodes
-        for _ in range(c.epochs):
-            order = rng.permutation(n)
-            for start in range(0, n, c.minibatch_size):
-                idx = torch.from_numpy(order[start:start + c.minibatch_size])
-                if train_actor:
-                    logp_all = torch.log_softmax(actor(batch.states[idx]), dim=1)
-                    logp = logp_all.gather(1, batch.actions[idx, None]).squeeze(1)
-                    ratio = torch.exp(logp - batch.logp[idx])
-                    adv = advantages[idx]
-                    surrogate = torch.min(ratio * adv, ratio.clamp(1 - c.clip, 1 + c.clip) * adv)
-                    entropy = -(logp_all.exp() * logp_all).sum(dim=1).mean()
-                    actor_loss = -surrogate.mean() - c.entropy_coef * entropy
-                    _step(actor_opt, actor, actor_loss, c.max_grad_norm)
-                    stats.add("actor_loss", float(actor_loss.detach()))
-                    stats.add("entropy", float(entropy.detach()))
-                critic_loss = F.mse_loss(critic(batch.states[idx]).squeeze(1), returns[idx])
-                _step(critic_opt, critic, critic_loss, c.max_grad_norm)
-                stats.add("critic_loss", float(critic_loss.detach()))
-
-    def teacher_forcing() -> None:
-        for _ in range(c.teacher_forcing_steps):
-            idx = rng.integers(0, len(human), c.teacher_forcing_batch)
-            s = torch.from_numpy(human.states[idx]).float()
-            loss = F.cross_entropy(actor(s), torch.from_numpy(human.actions[idx]))
-            _step(actor_opt, actor, loss, c.max_grad_norm)
-            stats.add("tf_loss", float(loss.detach()))
-
-    next_eval = (frame // c.eval_every + 1) * c.eval_every
-    while frame < c.max_frames:
-        n = min(c.batch_frames, c.max_frames - frame)
-        collect(n)
-        batches += 1
-        states = torch.from_numpy(obs[:n]).float()
-        a = torch.from_numpy(actions[:n].copy())
-        with torch.no_grad():
-            logp = torch.log_softmax(actor(states), dim=1).gather(1, a[:, None]).squeeze(1)
-        batch = Transitions(states, a, torch.from_numpy(next_obs[:n]).float(),
-                            torch.from_numpy(dones[:n].copy()), logp)
-        _set_lr(actor_opt, c.actor_lr, frame, c)
-        _set_lr(critic_opt, c.critic_lr, frame, c)
-        if adversary is not None and batches % c.disc_every == 0:
-            update_adversary(batch, n)
-        rewards = rewards_for(batch, n)
+    next_eval = (run.frame // c.eval_every + 1) * c.eval_every
+    while run.frame < c.max_frames:
+        batch = rollout(run, min(c.batch_frames, c.max_frames - run.frame))
+        run.batches += 1
+        _set_lr(run.actor_opt, c.actor_lr, run.frame, c)
+        _set_lr(run.critic_opt, c.critic_lr, run.frame, c)
+        if run.adversary is not None and run.batches % c.disc_every == 0:
+            d_human, d_policy = run.adversary.rl_round(batch, human, run.actor, run.rng)
+            run.stats.add("d_human", d_human)
+            run.stats.add("d_policy", d_policy)
+        rewards = batch_rewards(run, batch, reward_fn)
         if c.rl_updates:
-            ppo_update(batch, rewards, n)
-        if c.teacher_forcing_every and batches % c.teacher_forcing_every == 0:
-            teacher_forcing()
-        if frame >= next_eval or frame == c.max_frames:
-            evaluate_and_save(finished=frame == c.max_frames)
-            next_eval = (frame // c.eval_every + 1) * c.eval_every
-    return {"seed": seed, "frames": frame, "best": best, "last": last}
+            update(run, batch, *advantage(run, batch, rewards))
+        if c.teacher_forcing_every and run.batches % c.teacher_forcing_every == 0:
+            teacher_forcing(run, human)
+        if run.frame >= next_eval or run.frame == c.max_frames:
+            evaluate(run, record, finished=run.frame == c.max_frames)
+            next_eval = (run.frame // c.eval_every + 1) * c.eval_every
+    return record.summary(run.frame)
