@@ -126,8 +126,8 @@ def test_report_prints_the_main_table(workdir: Path) -> None:
 def test_names_are_the_registry_names_and_help_lists_them() -> None:
     from dpwa_cli.agents.registry import PAIRS
     from dpwa_cli.cli import Agent, Reward, RewardModelName, WorldName
+    from dpwa_cli.layout import REWARD_MODELS
     from dpwa_cli.sim.world import WORLD_NAMES
-    from stages.train import REWARD_MODELS
 
     assert {a.value for a in Agent} == {s.agent for s in PAIRS.values()}
     assert {r.value for r in Reward} == {s.reward for s in PAIRS.values()}
@@ -289,7 +289,8 @@ def test_adhoc_train_writes_outside_the_pipeline(tmp_path: Path, monkeypatch) ->
     _write_train_table(tmp_path / "data/vocab/train.parquet")
     p = yaml.safe_load((REPO / "params.yaml").read_text())
     p["goals"]["model"] = "corpus"
-    p["train"].update(monitor_reward=None, eval_every=100, eval_episodes=2, workers=1)
+    p["train"].update(monitor_reward=None, eval_every=100, eval_episodes=2)
+    p["execution"]["workers"] = 1
     p["dqn"].update(train_iterations=5)
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(p))
     result = runner.invoke(app, ["train", "--agent", "dqn", "--reward", "human", "--seeds", "7",

@@ -16,7 +16,7 @@ from dpwa_cli.data import tables
 from dpwa_cli.data.convlab import save_split
 from dpwa_cli.multiwoz.actions import load_vocab, reference_prefix
 from dpwa_cli.multiwoz.state import STATE_DIM
-from stages import preprocess, vocab
+from dpwa_cli.pipeline import preprocess, vocab
 from tests.fixtures.tiny_db import write_db
 
 REPO = Path(__file__).resolve().parents[1]

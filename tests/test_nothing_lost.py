@@ -18,7 +18,7 @@ import torch
 
 from dpwa_cli import atomic, torch_files
 from dpwa_cli.agents.checkpoint import save_policy
-from dpwa_cli.agents.runs import recover, staging_dirs, train_protected
+from dpwa_cli.pipeline.runs import recover, staging_dirs, train_protected
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.report import aggregate
 
@@ -152,7 +152,7 @@ def test_a_second_trainer_is_refused_and_a_dead_ones_lock_taken_over(project: Pa
 
 def test_train_seed_takes_the_lock_before_any_work(project: Path) -> None:
     from dpwa_cli.agents.dqn import DQNConfig
-    from dpwa_cli.agents.runs import RunInputs, SeedJob, train_seed
+    from dpwa_cli.pipeline.runs import RunInputs, SeedJob, train_seed
 
     out = project / "models" / "policy" / "dqn-human" / "seed0"
     missing = project / "absent"
@@ -174,7 +174,7 @@ TRAIN = """
     from dataclasses import replace
     from pathlib import Path
 
-    import dpwa_cli.agents.runs as runs
+    import dpwa_cli.pipeline.runs as runs
     from dpwa_cli.agents import dqn
     from dpwa_cli.atomic import lock
     from tests.test_agents import SMALL_DQN, ToyDialogue, toy_log_d
@@ -301,7 +301,7 @@ def test_malformed_curve_is_a_named_error(tmp_path: Path, text: str, message: st
 
 
 def test_report_stage_writes_nothing_for_a_truncated_curve(tmp_path: Path) -> None:
-    from stages import report
+    from dpwa_cli.pipeline import report
 
     for seed, text in ((0, GOOD), (1, GOOD[:-6])):  # seed 1 cut mid-row (a kill mid-copy)
         path = tmp_path / "policy" / "p" / f"seed{seed}" / "curve.tsv"

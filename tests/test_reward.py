@@ -321,8 +321,8 @@ def test_stages_smoke(tmp_path):
     import yaml
 
     from dpwa_cli.multiwoz.actions import ActionVocab
-    from stages import autoencoder as ae_stage
-    from stages import reward as reward_stage
+    from dpwa_cli.pipeline import autoencoder as ae_stage
+    from dpwa_cli.pipeline import reward as reward_stage
 
     for split, pairs in (("train", TRAIN), ("val", VAL)):
         rows = [{"id": f"d{i // 4}", "domains": list(d), "state": s, "action": int(a)}
