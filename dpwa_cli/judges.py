@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import SEED_DIR_NAME, WARM_START, Layout
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_PEER = REPO_ROOT.parent / "shared" / "peer"
@@ -59,17 +60,18 @@ def get_judge(name: str) -> Judge:
 
 def agent_spec(agent: str, root: Path) -> tuple[str, dict[str, str]]:
     """The factory and environment for ``agent``: ``rule``, ``warm-start`` or a trained policy
-    directory (``models/policy/<pair>/seed<k>``, relative to ``root``)."""
+    directory (a :meth:`~dpwa_cli.layout.Layout.seed_dir`, relative to ``root``)."""
+    layout = Layout(root)
     env: dict[str, str] = {}  # the DB and vocabulary of the project at ``root``
-    for var, rel in (("DPWA_DB_DIR", "data/raw/multiwoz/db"), ("DPWA_VOCAB", "data/vocab/actions.json")):
-        if (root / rel).exists():
-            env[var] = str((root / rel).resolve())
+    for var, path in (("DPWA_DB_DIR", layout.db_dir), ("DPWA_VOCAB", layout.vocab)):
+        if path.exists():
+            env[var] = str(path.resolve())
     if agent == "rule":
         return "dpwa_cli.agents.peer_agents:rule_{world}", env
-    path = root / "models/pretrain/policy.pt" if agent == "warm-start" else root / agent
+    path = layout.warm_start if agent == WARM_START else root / agent
     if not path.exists():
-        raise DpwaError(f"{path}: no such trained policy (expected rule, warm-start or "
-                        "models/policy/<pair>/seed<k>)")
+        raise DpwaError(f"{path}: no such trained policy (expected rule, {WARM_START} or "
+                        f"{SEED_DIR_NAME})")
     return "dpwa_cli.agents.peer_agents:policy", {**env, "DPWA_POLICY_DIR": str(path.resolve())}
 
 

@@ -197,3 +197,18 @@ def rel(path: Path, root: Path) -> str:
         return Path(path).relative_to(root).as_posix()
     except ValueError:
         return Path(path).as_posix()
+
+
+#: a layout rooted at ".": its paths are the project-relative names that messages, docstrings and
+#: ``reports/results.md`` give artifacts (placeholders such as ``<pair>`` in angle brackets)
+NAMED = Layout()
+
+
+def named(path: Path) -> str:
+    """How a message names one of :data:`NAMED`'s paths: ``named(NAMED.judges)`` ->
+    ``"reports/judges.json"``."""
+    return rel(path, NAMED.root)
+
+
+#: a training output, as messages name it: ``models/policy/<pair>/seed<k>``
+SEED_DIR_NAME = named(NAMED.seed_dir("<pair>", "<k>"))  # type: ignore[arg-type]

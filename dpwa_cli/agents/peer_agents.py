@@ -10,8 +10,8 @@ interface. Each factory builds the agent in one world's DB (DESIGN §3 "Worlds")
 * :func:`policy`: a trained policy (``DPWA_POLICY_DIR``) in the world named by ``DPWA_WORLD``
   (:func:`rule`: the rule system there).
 
-The DB directory is ``DPWA_DB_DIR`` if set, else the repository's ``data/raw/multiwoz/db`` when
-it exists, else ``../shared/multiwoz/db`` next to the repository; both are found from this file,
+The DB directory is ``DPWA_DB_DIR`` if set, else the repository's (:attr:`Layout.db_dir
+<dpwa_cli.layout.Layout.db_dir>`) when it exists, else ``../shared/multiwoz/db`` next to the repository; both are found from this file,
 not the working directory, because the judges run from anywhere.
 """
 
@@ -22,6 +22,7 @@ from pathlib import Path
 
 from dpwa_cli.agents.system_agent import SystemAgent, load, load_rule
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import SEED_DIR_NAME, Layout
 from dpwa_cli.sim.world import get_world
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -37,7 +38,7 @@ def db_dir() -> Path:
         if not path.is_dir():
             raise DpwaError(f"{DB_ENV}={env}: database directory not found")
         return path
-    local = REPO_ROOT / "data" / "raw" / "multiwoz" / "db"
+    local = Layout(REPO_ROOT).db_dir
     if local.is_dir():
         return local
     shared = REPO_ROOT.parent / "shared" / "multiwoz" / "db"
@@ -70,11 +71,11 @@ def policy() -> SystemAgent:
     """The trained policy ``$DPWA_POLICY_DIR`` (a training output or .pt file; relative paths
     from the working directory, else from the repository) in world ``$DPWA_WORLD`` (default
     ``paper``), with the vocabulary ``$DPWA_VOCAB`` (default: the repository's
-    ``data/vocab/actions.json``) and the DB of :func:`db_dir`."""
+    :attr:`~dpwa_cli.layout.Layout.vocab`) and the DB of :func:`db_dir`."""
     pdir = os.environ.get(POLICY_ENV)
     if not pdir:
         raise DpwaError(f"{POLICY_ENV}: set it to a trained policy directory "
-                        "(models/policy/<pair>/seed<k>/) or a policy .pt file")
+                        f"({SEED_DIR_NAME}/) or a policy .pt file")
     path = Path(pdir)
     if not path.is_absolute() and not path.exists():
         path = REPO_ROOT / path

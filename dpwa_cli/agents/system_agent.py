@@ -11,8 +11,9 @@ so the agent's tracker sees the same states as :class:`~dpwa_cli.sim.session.Dia
 :func:`~dpwa_cli.sim.session.entry_well_formed`) is said as the empty act, as in the env, and
 flagged in ``last_malformed``.
 
-:func:`load` builds one from a training output (``models/policy/<pair>/seed<k>/``), the warm
-start (``"warm-start"``: ``models/pretrain/policy.pt``) or the hand-written
+:func:`load` builds one from a training output (a seed directory of
+:meth:`~dpwa_cli.layout.Layout.seed_dir`), the warm start (``"warm-start"``:
+:attr:`~dpwa_cli.layout.Layout.warm_start`) or the hand-written
 :class:`~dpwa_cli.sim.rule_policy.RulePolicy` (``"rule"``), from any working directory: the DB and
 the vocabulary are found in the project root (the directory holding ``dvc.yaml`` above the policy,
 or ``root=``). :func:`converse` plays one dialogue against the agenda user (``dpwa chat``).
@@ -32,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import WARM_START, Layout
 from dpwa_cli.multiwoz.actions import ActionDecoder, ActionVocab, load_vocab
 from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.dst import DialogueState, RuleDST, ValueNormalizer, copy_state
@@ -55,12 +57,9 @@ from dpwa_cli.sim.session import (
 if TYPE_CHECKING:
     from dpwa_cli.sim.env import SimResources
 
-DEFAULT_DB_DIR = Path("data/raw/multiwoz/db")
-DEFAULT_VOCAB = Path("data/vocab/actions.json")
-WARM_START = Path("models/pretrain/policy.pt")
 CHECKPOINTS: tuple[str, ...] = ("best", "last")
 #: names :func:`load` takes instead of a path
-NAMES: tuple[str, ...] = ("rule", "warm-start")
+NAMES: tuple[str, ...] = ("rule", WARM_START)
 
 PolicyFn = Callable[[np.ndarray], int]
 
@@ -351,12 +350,12 @@ def load(path_or_name: str | Path, root: str | Path | None = None, world: str | 
          which: str = "best", db_dir: str | Path | None = None,
          vocab_path: str | Path | None = None,
          normalizer: ValueNormalizer | None = None) -> SystemAgent:
-    """An act-level agent: a training output (``models/policy/<pair>/seed<k>``, its ``best.pt``
-    or ``last.pt``, or any policy .pt file), ``"warm-start"`` (the supervised policy of the
-    pretrain stage) or ``"rule"`` (the hand-written rule system).
+    """An act-level agent: a training output (a :meth:`~dpwa_cli.layout.Layout.seed_dir`, its
+    ``best.pt`` or ``last.pt``, or any policy .pt file), ``"warm-start"`` (the supervised policy of
+    the pretrain stage) or ``"rule"`` (the hand-written rule system).
 
-    The DB (``data/raw/multiwoz/db``) and vocabulary (``data/vocab/actions.json``) are read from
-    the project root: ``root``, else the nearest directory holding ``dvc.yaml`` above the policy
+    The DB and vocabulary (:class:`~dpwa_cli.layout.Layout`'s ``db_dir`` and ``vocab``) are read
+    from the project root: ``root``, else the nearest directory holding ``dvc.yaml`` above the policy
     (above the working directory for a name), so any working directory works; ``db_dir`` /
     ``vocab_path`` override either. ``world`` (``"paper"`` | ``"convlab2"`` | None) picks that
     world's DB route rule. ``meta`` records the checkpoint, algorithm, frames, saved metrics and
@@ -367,29 +366,29 @@ def load(path_or_name: str | Path, root: str | Path | None = None, world: str | 
     if base is not None and not (base / "dvc.yaml").is_file():
         raise DpwaError(f"root {str(root)!r}: expected the dpwa project directory (with dvc.yaml)")
 
-    def project() -> Path:
+    def project() -> Layout:
         nonlocal base
         if base is None:
             base = find_root(Path.cwd() if name else Path(path_or_name).parent
                              if Path(path_or_name).is_file() else Path(path_or_name))
-        return base
+        return Layout(base)
 
     if name is None and not Path(path_or_name).exists():
         raise DpwaError(f"{path_or_name}: policy directory or checkpoint not found (expected a "
                         f"training output, or one of {', '.join(NAMES)})")
-    db_path = Path(db_dir) if db_dir is not None else project() / DEFAULT_DB_DIR
+    db_path = Path(db_dir) if db_dir is not None else project().db_dir
     db, world_name = _world_db(db_path, world)
     if name == "rule":
         agent: SystemAgent = RuleAgent(db, normalizer=normalizer)
         agent.meta = {"algorithm": "rule", "db_dir": str(db_path), "world": world_name}
         return agent
-    if name == "warm-start":
-        ckpt = project() / WARM_START
+    if name == WARM_START:
+        ckpt = project().warm_start
         if not ckpt.is_file():
             raise DpwaError(f"{ckpt}: no warm-start policy (run `dvc repro pretrain`)")
     else:
         ckpt = resolve_checkpoint(Path(path_or_name), which)
-    vpath = Path(vocab_path) if vocab_path is not None else project() / DEFAULT_VOCAB
+    vpath = Path(vocab_path) if vocab_path is not None else project().vocab
     vocab = _load_vocab(vpath)
     from dpwa_cli.agents.checkpoint import load_policy  # torch: only for policies
 
@@ -414,7 +413,7 @@ def load_rule(db_dir: str | Path | None = None, *, root: str | Path | None = Non
     projected onto ``vocab_path`` when given; ``load("rule", ...)`` without the projection."""
     if db_dir is None:
         base = Path(root) if root is not None else find_root(Path.cwd())
-        db_dir = base / DEFAULT_DB_DIR
+        db_dir = Layout(base).db_dir
     vocab = _load_vocab(Path(vocab_path)) if vocab_path is not None else None
     db, world_name = _world_db(Path(db_dir), world)
     agent = RuleAgent(db, normalizer=normalizer, vocab=vocab)

@@ -316,7 +316,8 @@ class ActionVocab:
         return self._factored.copy()
 
     def to_json(self) -> dict:
-        """The ``data/vocab/actions.json`` artifact (factored vectors are recomputed on load)."""
+        """The vocabulary artifact, :attr:`Layout.vocab <dpwa_cli.layout.Layout.vocab>` (factored
+        vectors are recomputed on load)."""
         return {
             "size": len(self),
             "recipe": self.recipe,

@@ -29,6 +29,7 @@ from pathlib import Path
 
 from dpwa_cli import json_files
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import NAMED, named
 from dpwa_cli.multiwoz.goals import (
     PROCEDURES,
     DomainModel,
@@ -37,12 +38,12 @@ from dpwa_cli.multiwoz.goals import (
 )
 from dpwa_cli.multiwoz.ontology import DOMAINS
 
-# The raw ConvLab goal-model files (in data/raw/multiwoz/ and the mirror), by model name.
+# The raw ConvLab goal-model files (in Layout.raw_dir and the mirror), by model name.
 GOAL_MODEL_FILES: dict[str, str] = {
     "convlab1": "goal_model_convlab1.json",
     "convlab2": "goal_model_convlab2.json",
 }
-# The models the goals stage writes into data/goals/<name>.json: the two ConvLab models and
+# The models the goals stage writes (Layout.goal_model(name)): the two ConvLab models and
 # dpwa's estimate from the training split.
 GOAL_MODEL_NAMES: tuple[str, ...] = ("convlab1", "convlab2", "corpus")
 
@@ -80,8 +81,8 @@ def read_convlab_goal_model(path: Path, procedure: str | None = None) -> GoalMod
     """
     path = Path(path)
     if not path.is_file():
-        raise DpwaError(f"{path}: goal model file is missing (fetch it into data/raw/multiwoz/ "
-                        "with the fetch stage)")
+        raise DpwaError(f"{path}: goal model file is missing (fetch it into "
+                        f"{named(NAMED.raw_dir)}/ with the fetch stage)")
     data = json_files.read(path, "goal model file")
     return convert_convlab_goal_model(data, path.name, procedure)
 

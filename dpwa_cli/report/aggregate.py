@@ -3,9 +3,9 @@
 * ``metrics/eval/<pair>.json``: one evaluated pair (or a baseline such as ``rule``): per-seed and
   mean/std values of :data:`EVAL_KEYS`, plus the settings it ran with (frames, seeds, dialogues,
   profile, split map). Values may be null.
-* ``models/policy/<pair>/seed<k>/curve.tsv``: one seed's learning curve, one row per evaluation
-  (column ``frames`` and numeric columns such as ``success``, ``turns``, ``reward_monitor``; an
-  empty cell is a missing value).
+* ``curve.tsv`` in a seed directory (:meth:`~dpwa_cli.layout.Layout.seed_dir`): one seed's
+  learning curve, one row per evaluation (column ``frames`` and numeric columns such as
+  ``success``, ``turns``, ``reward_monitor``; an empty cell is a missing value).
 
 Seeds are aggregated on the frames all of them reached (the common frames); the std is the
 population std over the seeds that have a value at that frame (0 for a single seed).

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from dpwa_cli.report.stats import Welch, welch
-from dpwa_cli.report.tables import markdown_table
+from dpwa_cli.report.tables import EVAL_FILE, markdown_table
 
 ALPHA = 0.05
 HOLDS, FAILS, NOT_SIGNIFICANT = "holds", "does not hold", "not significant"
@@ -168,7 +168,7 @@ def claims_section(evals: Mapping[str, Mapping], names: Mapping[str, str] | None
                          _p(t.p_greater) if t else "—", f"**{r.verdict}**",
                          overall if i == 0 else ""])
     notes = [f"Each comparison is a one-sided Welch t-test (unequal variances) on the per-seed "
-             f"success rates of the final evaluation (`metrics/eval/<pair>.json`, home world), "
+             f"success rates of the final evaluation (`{EVAL_FILE}`, home world), "
              f"α = {alpha}. \"A > B\" **holds** when A is significantly greater, **does not "
              "hold** when A is significantly smaller (the test in the other direction), and is "
              "**not significant** otherwise; \"A ≥ B\" holds when A's mean is at least B's and "

@@ -20,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from dpwa_cli.atomic import atomic_path
+from dpwa_cli.layout import NAMED, named
 from dpwa_cli.report import paper
 from dpwa_cli.report.aggregate import value
 from dpwa_cli.report.tables import (
@@ -36,6 +37,8 @@ _RC = {"svg.hashsalt": "dpwa", "font.size": 9, "axes.grid": True, "grid.alpha": 
 _BAND = "line: mean over seeds, band: ± std"
 PPO_CURVES = tuple(p for p in PPO_FAMILY if p != "supervised-warmup")
 MONITORED = ("dqn-human", "dqn-gan-vae")
+#: the training outputs, as a skipped figure's note names them
+_POLICIES = named(NAMED.policy_dir)
 
 
 @dataclass(frozen=True)
@@ -143,19 +146,19 @@ def write_figures(out_dir: str | Path, curves: Mapping[str, pd.DataFrame | None]
             ("dqn_family.png", "Fig. 1: learning curves of the DQN family",
              lambda p: _success_figure(p, curves, DQN_FAMILY, "Fig. 1: DQN family, success rate "
                                        f"during training\n{_BAND}"),
-             "models/policy/{" + ",".join(DQN_FAMILY) + "}"),
+             f"{_POLICIES}/{{" + ",".join(DQN_FAMILY) + "}"),
             ("reward_during_training.png",
              "Fig. 2: r_GAN-VAE reward during training vs human validation dialogues",
              lambda p: _reward_figure(p, curves, human_val, monitor_model),
-             "a `reward_monitor` column in models/policy/{" + ",".join(MONITORED) + "}"),
+             f"a `reward_monitor` column in {_POLICIES}/{{" + ",".join(MONITORED) + "}"),
             ("ppo_family.png", "Fig. 3: learning curves of the PPO family",
              lambda p: _success_figure(p, curves, PPO_CURVES, "Fig. 3: PPO family, success rate "
                                        f"during training\n{_BAND}", ppo_lines),
-             "models/policy/{" + ",".join(PPO_CURVES) + "}"),
+             f"{_POLICIES}/{{" + ",".join(PPO_CURVES) + "}"),
             ("transfer.png", "Fig. 4: transfer to the Hotel domain",
              lambda p: _success_figure(p, curves, transfer, "Fig. 4: Hotel-domain transfer, "
                                        f"success rate during training\n{_BAND}"),
-             f"models/policy/{TRANSFER_PREFIX}*"),
+             f"{_POLICIES}/{TRANSFER_PREFIX}*"),
         ]
         for file, caption, draw, needs in specs:
             written = draw(out_dir / file)

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 
 import pandas as pd
 
+from dpwa_cli.layout import SEED_DIR_NAME
 from dpwa_cli.report.stats import pearson, spearman
 from dpwa_cli.report.tables import NA, display_name, markdown_table, number
 
@@ -42,7 +43,7 @@ def monitor_section(correlations: Mapping[str, Mapping], model: str) -> str:
     title = "Reward model's mean D vs success over the learning curves"
     if not correlations:
         return (f"## {title}\n\nnot run: no learning curve with a `reward_monitor` column "
-                "(`models/policy/<pair>/seed<k>/curve.tsv`) yet.\n")
+                f"(`{SEED_DIR_NAME}/curve.tsv`) yet.\n")
     header = ["agent", "pair", "evaluations", "seeds", "Pearson r", "Spearman ρ"]
     from dpwa_cli.report.worlds import row_order
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from dpwa_cli.layout import SEED_DIR_NAME
 from dpwa_cli.report import claims, monitor, tables, worlds
 from dpwa_cli.report.aggregate import value
 from dpwa_cli.report.figures import FigureResult
@@ -60,7 +61,7 @@ def _figures_section(figures: Sequence[FigureResult], curve_pairs: Sequence[str]
         out.append(f"Aggregated curves (`curves/<pair>.tsv`: frames, `<column>_mean`, "
                    f"`<column>_std`, seeds): {names}.")
     else:
-        out.append("Aggregated curves: none yet (no `models/policy/<pair>/seed<k>/curve.tsv`).")
+        out.append(f"Aggregated curves: none yet (no `{SEED_DIR_NAME}/curve.tsv`).")
     return "\n".join(out) + "\n"
 
 

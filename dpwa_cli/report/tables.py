@@ -14,11 +14,14 @@ from typing import Any
 
 from rich.table import Table
 
+from dpwa_cli.layout import NAMED, TRANSFER_PREFIX, named
 from dpwa_cli.report import paper
 from dpwa_cli.report.aggregate import value
 
 NOT_RUN = "not run"
 NA = "n/a"  # evaluated, but the value is null
+#: a pair's evaluation file, as the report names it: ``metrics/eval/<pair>.json``
+EVAL_FILE = named(NAMED.eval_metrics("<pair>"))
 
 
 @dataclass(frozen=True)
@@ -35,7 +38,6 @@ DQN_FAMILY = tuple(paper.TABLE1)
 PPO_FAMILY = ("supervised-warmup", "ppo-human", "ppo-gan-vae", "gail-adv", "airl-adv",
               "supervised-tf")
 BASELINES = ("rule", "random")
-TRANSFER_PREFIX = "transfer-"
 #: transfer runs in the paper's order (Fig. 4); any other transfer-* run follows, sorted
 TRANSFER_ORDER = ("transfer-dqn-human", "transfer-dqn-gan-vae", "transfer-dqn-gan-vae-nohotel",
                   "transfer-dqn-gan-vae-full-factored")
@@ -200,7 +202,7 @@ def table1(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
                      mean_std(e, "turns", 2), mean_std(e, "system_actions", 2), frame_cell(e),
                      flag_cell(e), f"{success:.3f}", f"{turns:.3f}"])
     notes = ["*paper* columns: Table 1 of Li et al. (2020), 500k frames, 8 seeds, best checkpoint; "
-             "*ours*: mean ± std over seeds of the evaluate stage (`metrics/eval/<pair>.json`).",
+             f"*ours*: mean ± std over seeds of the evaluate stage (`{EVAL_FILE}`).",
              TURNS_NOTE, FRAME_NOTE,
              "success is the strict success rate (README glossary)."]
     return _section("Table 1: DQN family", entries, ctx, markdown_table(header, rows), notes)
@@ -249,7 +251,7 @@ def transfer_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     title = "Transfer to the Hotel domain (§5.3)"
     if not pairs:
         return (f"## {title}\n\n*{settings_line({}, ctx)}*\n\n{NOT_RUN}: no "
-                f"`metrics/eval/{TRANSFER_PREFIX}*.json` exists yet.\n")
+                f"`{named(NAMED.eval_metrics(TRANSFER_PREFIX + '*'))}` exists yet.\n")
     entries = {p: evals[p] for p in pairs}
     header = ["agent", "pair", "reward model", "success (ours, mean ± std)", "complete (ours)",
               "book rate (ours)", "avg turns (user+system, ours)", FRAME_HEADER, "flag",
@@ -285,7 +287,7 @@ def reward_table(reward: Mapping[str, Mapping], ctx: ReportContext) -> str:
     title = "Reward models (validation split)"
     line = f"*profile: {ctx.profile} · split map: {ctx.split_map} · git revision: {ctx.git_rev}*"
     if not reward:
-        return f"## {title}\n\n{line}\n\n{NOT_RUN}: no `metrics/reward/*.json` exists yet.\n"
+        return f"## {title}\n\n{line}\n\n{NOT_RUN}: no `{named(NAMED.reward_metrics('*'))}` exists yet.\n"
     header = ["model", "encoder", "actions", "negatives (gen/swap/hist)", "epochs", "train pairs",
               "AUC human vs swapped", "AUC human vs generated", "AUC (hotel)", "D human",
               "D swapped", "D generated", "D human (hotel)", "D human (paper)"]
@@ -313,7 +315,7 @@ def pretrain_table(pretrain: Mapping[str, Any] | None, ctx: ReportContext) -> st
     """The warm start and the GAIL/AIRL discriminators' pre-training (``metrics/pretrain.json``)."""
     title = "Warm start and discriminator pre-training"
     if pretrain is None:
-        return f"## {title}\n\n{NOT_RUN}: `metrics/pretrain.json` does not exist yet.\n"
+        return f"## {title}\n\n{NOT_RUN}: `{named(NAMED.pretrain_metrics)}` does not exist yet.\n"
     sim = pretrain.get("policy_sim") if isinstance(pretrain.get("policy_sim"), Mapping) else {}
     fit = pretrain.get("policy") if isinstance(pretrain.get("policy"), Mapping) else {}
     line = (f"*warm start (behaviour cloning): val accuracy {number(fit.get('val_accuracy'))}, "
@@ -352,7 +354,7 @@ _DATA_COLUMNS = (("dialogues", "dialogues", 0), ("system_turns", "system turns",
 def data_table(data: Mapping[str, Any] | None, ctx: ReportContext) -> str:
     title = "Data coverage"
     if data is None:
-        return f"## {title}\n\n{NOT_RUN}: `metrics/data.json` does not exist yet.\n"
+        return f"## {title}\n\n{NOT_RUN}: `{named(NAMED.data_metrics)}` does not exist yet.\n"
     vocab = data.get("vocab") or {}
     line = (f"*split map: {data.get('split_map', NA)} · vocabulary: {number(vocab.get('size'))} "
             f"actions (recipe {vocab.get('recipe', NA)}, counts {vocab.get('counts', NA)}) · "

@@ -4,7 +4,7 @@
   ``worlds`` object ``{world: {mean, std, per_seed}}`` (the evaluate stage). A file written before
   worlds existed has none; its top-level numbers are shown under its ``world`` when it names one.
 * Judges: ``reports/judges.json`` (``benchmarks/judge.py``) maps an agent — ``rule``,
-  ``warm-start`` or ``models/policy/<pair>/seed<k>`` — to ``{judge: {complete, success, ...}}``.
+  ``warm-start`` or a training output (:data:`~dpwa_cli.layout.SEED_DIR_NAME`) — to ``{judge: {complete, success, ...}}``.
   A trained pair's judge columns average the seeds judged and say how many. The file is optional.
 """
 
@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import NAMED, SEED_DIR_NAME, WARM_START, named
 from dpwa_cli.report.aggregate import load_json_object
 from dpwa_cli.report.tables import (
     BASELINES,
@@ -37,8 +38,13 @@ JUDGE_COLUMNS = (("convlab1", "complete", "ConvLab-1 judge: complete"),
                  ("convlab1", "success", "ConvLab-1 judge: strict"),
                  ("convlab2", "success", "ConvLab-2 judge: success"))
 #: judge agent names that stand for a baseline pair
-JUDGE_AGENTS = {"rule": "rule", "warm-start": "supervised-warmup"}
-_POLICY_AGENT = re.compile(r"(?:^|.*/)models/policy/([^/]+)/seed(\d+)/?")
+JUDGE_AGENTS = {"rule": "rule", WARM_START: "supervised-warmup"}
+#: a training output's path, anywhere (absolute or relative): groups pair and seed
+_POLICY_AGENT = re.compile(r"(?:^|.*/)" + re.escape(SEED_DIR_NAME).replace("<pair>", r"([^/]+)")
+                           .replace("<k>", r"(\d+)") + "/?")
+#: the judges' results and an evaluation file, as the report names them
+JUDGES_FILE = named(NAMED.judges)
+EVAL_GLOB = named(NAMED.eval_metrics("*"))
 NOT_JUDGED = "—"
 
 
@@ -63,8 +69,8 @@ def load_judges(path: str | Path) -> dict[str, dict[str, dict[str, Any]]]:
 
 
 def judge_pair(agent: str) -> tuple[str, int | None]:
-    """The report row a judge agent belongs to and its seed: ``models/policy/dqn-human/seed3`` ->
-    ("dqn-human", 3); ``rule`` -> ("rule", None); ``warm-start`` -> ("supervised-warmup", None);
+    """The report row a judge agent belongs to and its seed: a training output such as
+    ``NAMED.seed_dir("dqn-human", 3)`` -> ("dqn-human", 3); ``rule`` -> ("rule", None); ``warm-start`` -> ("supervised-warmup", None);
     anything else is its own row."""
     m = _POLICY_AGENT.fullmatch(agent.strip())
     if m:
@@ -146,7 +152,7 @@ def worlds_table(evals: Mapping[str, Mapping], judges: Mapping[str, Mapping]) ->
     jvals = judge_values(judges)
     rows_for = row_order(evals, [pair for pair, _, _ in jvals])
     if not rows_for:
-        return f"## {title}\n\nnot run: no `metrics/eval/*.json` and no judge results yet.\n"
+        return f"## {title}\n\nnot run: no `{EVAL_GLOB}` and no judge results yet.\n"
     header = ["agent", "pair", *(f"success, {WORLD_LABELS.get(w, w)}" for w in worlds),
               *(label for _, _, label in jcols)]
     rows = []
@@ -163,7 +169,7 @@ def worlds_table(evals: Mapping[str, Mapping], judges: Mapping[str, Mapping]) ->
              f"\"{NA}\": not evaluated in that world (an evaluation file written before "
              "per-world evaluation, with neither `worlds` nor `world`, shows it everywhere)."]
     if jcols:
-        notes.append("Judge columns: `reports/judges.json` (`benchmarks/judge.py`), the external "
+        notes.append(f"Judge columns: `{JUDGES_FILE}` (`benchmarks/judge.py`), the external "
                      "harnesses in `../shared/peer` running the paper's ConvLab-1 code and "
                      "ConvLab-2; mean ± std over the seeds judged (their count in brackets). "
                      "ConvLab-1's *complete* is what the paper reports as success, *strict* its "
@@ -171,7 +177,7 @@ def worlds_table(evals: Mapping[str, Mapping], judges: Mapping[str, Mapping]) ->
                      "goals over all domains, so the transfer pairs (trained and evaluated on Hotel "
                      "goals here) meet goals they never trained on.")
     else:
-        notes.append("No judge results (`reports/judges.json`, written by `benchmarks/judge.py`) "
+        notes.append(f"No judge results (`{JUDGES_FILE}`, written by `benchmarks/judge.py`) "
                      "yet: no judge columns.")
     body = markdown_table(header, rows)
     return f"## {title}\n\n{body}\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"

@@ -39,6 +39,7 @@ from gymnasium.utils import seeding
 
 from dpwa_cli.data.convlab import load_split
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import Layout
 from dpwa_cli.multiwoz.actions import ActionDecoder, ActionVocab, load_vocab
 from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.dst import ValueNormalizer
@@ -53,11 +54,8 @@ from dpwa_cli.sim.session import (
     SessionConfig,
     format_dialogue,
 )
-from dpwa_cli.sim.world import World, get_world
+from dpwa_cli.sim.world import World, get_world, goal_model_name
 
-DEFAULT_DB_DIR = "data/raw/multiwoz/db"
-DEFAULT_VOCAB = "data/vocab/actions.json"
-DEFAULT_GOAL_MODEL = "data/goals/convlab1.json"  # the paper world's goal model
 _SEED_BOUND = 2**63 - 1
 register_env()  # gym.make(ENV_ID) works once this module is imported
 
@@ -98,14 +96,27 @@ class SimResources:
                    normalizer or ValueNormalizer.from_database(db), goals, world)
 
     @classmethod
-    def load(cls, db_dir: str | Path = DEFAULT_DB_DIR, vocab_path: str | Path = DEFAULT_VOCAB,
-             goal_model_path: str | Path | None = DEFAULT_GOAL_MODEL,
+    def load(cls, db_dir: str | Path | None = None, vocab_path: str | Path | None = None,
+             goal_model_path: str | Path | None = None,
              goal_split: str | Path | None = None,
-             world: World | str | None = None) -> SimResources:
-        """From the pipeline artifacts. ``goal_split`` (a ConvLab split file) replaces the goal
-        model by that split's verbatim goals (sorted dialogue ids); ``world`` as in :meth:`build`."""
+             world: World | str | None = None, *,
+             project: str | Path | None = None) -> SimResources:
+        """From the pipeline artifacts: explicit paths, or those of the dpwa project rooted at
+        ``project`` (its DB, vocabulary and the world's goal model, see
+        :func:`~dpwa_cli.sim.world.goal_model_name`) for the ones not given. ``goal_split`` (a
+        ConvLab split file) replaces the goal model by that split's verbatim goals (sorted
+        dialogue ids); ``world`` as in :meth:`build`."""
         if isinstance(world, str):
             world = get_world(world)
+        if project is not None:
+            layout = Layout(project)
+            db_dir = layout.db_dir if db_dir is None else db_dir
+            vocab_path = layout.vocab if vocab_path is None else vocab_path
+            if goal_model_path is None and goal_split is None:
+                goal_model_path = layout.goal_model(goal_model_name(world))
+        if db_dir is None or vocab_path is None:
+            raise DpwaError("env: expected project= (a dpwa project directory) or both db_dir= "
+                            "and vocab_path=")
         db = Database.load(Path(db_dir),
                            honour_routes=world.honour_routes if world is not None else True)
         vocab = load_vocab(Path(vocab_path))
@@ -114,7 +125,7 @@ class SimResources:
         elif goal_model_path is not None:
             goals = load_goal_model(goal_model_path)
         else:
-            raise DpwaError("env: expected goal_model_path or goal_split")
+            raise DpwaError("env: expected goal_model_path=, goal_split= or project=")
         return cls.build(db, vocab, goals, world=world)
 
     def session(self, config: SessionConfig | None = None,
@@ -148,17 +159,18 @@ def check_criterion(success_criterion: str) -> str:
 class MultiWozEnv(gym.Env[np.ndarray, int]):
     """One simulated dialogue per episode; see the module docstring for the contract.
 
-    Build from artifacts (``db_dir``, ``vocab_path``, ``goal_model_path`` or ``goal_split``) or
-    from memory: ``resources=SimResources.build(db, vocab, goals)``, which wins when given.
+    Build from a dpwa project (``project=``: its artifacts, see :meth:`SimResources.load`), from
+    artifact paths (``db_dir``, ``vocab_path``, ``goal_model_path`` or ``goal_split``) or from
+    memory: ``resources=SimResources.build(db, vocab, goals)``, which wins when given.
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
     def __init__(
         self,
-        db_dir: str | Path = DEFAULT_DB_DIR,
-        vocab_path: str | Path = DEFAULT_VOCAB,
-        goal_model_path: str | Path | None = DEFAULT_GOAL_MODEL,
+        db_dir: str | Path | None = None,
+        vocab_path: str | Path | None = None,
+        goal_model_path: str | Path | None = None,
         goal_split: str | Path | None = None,
         success_criterion: str = "success",
         max_turn: int = 40,
@@ -167,12 +179,13 @@ class MultiWozEnv(gym.Env[np.ndarray, int]):
         render_mode: str | None = None,
         resources: SimResources | None = None,
         world: str | None = None,
+        project: str | Path | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise DpwaError(f"render_mode: expected None or 'ansi', got {render_mode!r}")
         if resources is None:
             resources = SimResources.load(db_dir, vocab_path, goal_model_path, goal_split,
-                                          world=world)
+                                          world=world, project=project)
         elif world is not None:
             resources = SimResources.build(resources.db, resources.vocab, resources.goals,
                                            normalizer=resources.normalizer, world=world)

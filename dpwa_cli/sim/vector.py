@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,14 +28,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.evaluator import HumanReward
 from dpwa_cli.multiwoz.state import STATE_DIM
-from dpwa_cli.sim.env import (
-    DEFAULT_DB_DIR,
-    DEFAULT_GOAL_MODEL,
-    DEFAULT_VOCAB,
-    SimResources,
-    StateSpace,
-    check_criterion,
-)
+from dpwa_cli.sim.env import SimResources, StateSpace, check_criterion
 from dpwa_cli.sim.session import DialogueSession, EpisodeMetrics, SessionConfig, derive_seed
 
 
@@ -139,8 +133,8 @@ class VectorMultiWozEnv(VectorEnv):
 
     Episode seeds: ``reset(seed=s)`` draws them from ``episode_seeds(s, ...)`` (continued without
     end); ``reset(options={"seeds": [...]})`` uses the given seeds first and
-    continues with that stream. Rewards, success criterion and the cap follow
-    :class:`~dpwa_cli.sim.env.MultiWozEnv`.
+    continues with that stream. Rewards, success criterion, the cap and where the resources come
+    from (``resources``, ``project`` or artifact paths) follow :class:`~dpwa_cli.sim.env.MultiWozEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -148,18 +142,20 @@ class VectorMultiWozEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int,
-        db_dir: str = DEFAULT_DB_DIR,
-        vocab_path: str = DEFAULT_VOCAB,
-        goal_model_path: str | None = DEFAULT_GOAL_MODEL,
-        goal_split: str | None = None,
+        db_dir: str | Path | None = None,
+        vocab_path: str | Path | None = None,
+        goal_model_path: str | Path | None = None,
+        goal_split: str | Path | None = None,
         success_criterion: str = "success",
         max_turn: int = 40,
         cap_truncates: bool = False,
         resources: SimResources | None = None,
         copy: bool = True,
+        project: str | Path | None = None,
     ) -> None:
         if resources is None:
-            resources = SimResources.load(db_dir, vocab_path, goal_model_path, goal_split)
+            resources = SimResources.load(db_dir, vocab_path, goal_model_path, goal_split,
+                                          project=project)
         self.resources = resources
         self.num_envs = num_envs
         self.success_criterion = check_criterion(success_criterion)
