@@ -18,9 +18,10 @@ from typing import Any
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.layout import REWARD_MODEL_NAMES
 from dpwa_cli.multiwoz.ontology import DOMAINS
-from dpwa_cli.pipeline.executor import EXECUTORS
 from dpwa_cli.sim.world import GOAL_MODEL_CHOICES, WORLD_NAMES
 
+#: how the seeds of a stage run (dpwa_cli.pipeline.executor)
+EXECUTORS = ("local", "submitit")
 #: the raw MultiWOZ files a split may name (dpwa_cli.data.splits.SPLIT_FILES)
 SPLIT_FILES = ("train.json.zip", "val.json.zip", "test.json.zip")
 

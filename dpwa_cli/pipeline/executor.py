@@ -15,8 +15,8 @@ from typing import Any
 from rich.progress import Progress
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.params_schema import EXECUTORS
 
-EXECUTORS = ("local", "submitit")
 # Each worker is one core: stop BLAS/OpenMP from starting a thread per core in every worker.
 _SINGLE_THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 

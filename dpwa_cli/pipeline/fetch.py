@@ -1,4 +1,5 @@
-"""Stage `fetch`: place the raw MultiWOZ files into data/raw/multiwoz/ (mirror copy or download).
+"""The fetch stage's configuration: which raw MultiWOZ files to place, from where (mirror copy or
+download).
 
 Reads the `data` params group:
     data.source       mirror | url              (default: mirror)

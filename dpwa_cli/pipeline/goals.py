@@ -1,7 +1,7 @@
-"""Stage `goals`: the three user-goal models, as data/goals/{convlab1,convlab2,corpus}.json.
+"""The goals stage's logic: the three user-goal models, convlab1, convlab2 and corpus.
 
 ``convlab1`` (the paper's ConvLab-1 model) and ``convlab2`` (ConvLab-2's default model) are
-converted from the fetched ``data/raw/multiwoz/goal_model_*.json``; ``corpus`` is dpwa's estimate
+converted from the fetched ``goal_model_*.json`` raw files; ``corpus`` is dpwa's estimate
 from the training split's goals.
 """
 
