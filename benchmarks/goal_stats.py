@@ -24,6 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from dpwa_cli.data.convlab import load_split  # noqa: E402
+from dpwa_cli.layout import Layout  # noqa: E402
 from dpwa_cli.multiwoz.db import Database  # noqa: E402
 from dpwa_cli.multiwoz.goal_models import GOAL_MODEL_FILES, read_convlab_goal_model  # noqa: E402
 from dpwa_cli.multiwoz.goals import (  # noqa: E402
@@ -96,7 +97,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--raw", type=Path, default=REPO.parent / "shared" / "multiwoz",
                         help="directory with goal_model_*.json, db/ and val.json.zip")
-    parser.add_argument("--corpus", type=Path, default=REPO / "data" / "goals" / "corpus.json",
+    parser.add_argument("--corpus", type=Path, default=Layout(REPO).goal_model("corpus"),
                         help="corpus goal model (estimated from <raw>/val.json.zip if absent)")
     parser.add_argument("--goals", type=int, default=10_000)
     parser.add_argument("--json", action="store_true", help="print one JSON object")

@@ -18,12 +18,13 @@ from pathlib import Path
 
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.judges import DEFAULT_PEER, JUDGES, REPO_ROOT, merge_results, run_judge
+from dpwa_cli.layout import SEED_DIR_NAME, WARM_START
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--agent", action="append", required=True,
-                    help="rule | warm-start | models/policy/<pair>/seed<k> (repeatable)")
+                    help=f"rule | {WARM_START} | {SEED_DIR_NAME} (repeatable)")
     ap.add_argument("--judge", action="append", choices=sorted(JUDGES),
                     help="convlab1 | convlab2 (repeatable; default both)")
     ap.add_argument("--dialogues", type=int, default=500)

@@ -4,7 +4,7 @@
         --policy runs/convlab2/ppo-human/seed0 --world convlab2 [--dialogues 500] [--root .]
 
 Each policy (a training output directory of the project at ``--root``) is played, through the
-act-level agent API, inside dpwa's world (its goal model from ``data/goals``) and under the
+act-level agent API, inside dpwa's world (its goal model from the goals stage) and under the
 judge that world reproduces (``paper`` -> the paper's ConvLab-1 code, ``convlab2`` ->
 ConvLab-2). A faithful world gives the same success within a few points.
 """
@@ -18,6 +18,7 @@ from pathlib import Path
 
 from dpwa_cli.agents import load
 from dpwa_cli.judges import DEFAULT_PEER, JUDGES, run_judge
+from dpwa_cli.layout import Layout
 from dpwa_cli.multiwoz.goal_models import load_named_goal_model
 from dpwa_cli.sim.external import play
 from dpwa_cli.sim.session import DialogueSession, SessionConfig, episode_seeds
@@ -43,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     for policy, world in zip(args.policy, args.world, strict=True):
         w = get_world(world, "--world")
         agent = load(root / policy, root=root, world=world)
-        goals = load_named_goal_model(w.goal_model, root / "data/goals")
+        goals = load_named_goal_model(w.goal_model, Layout(root).goals_dir)
         session = DialogueSession(agent.db, None, None, goals, SessionConfig(world=w))
         home = play(agent, session, episode_seeds(args.seed, args.dialogues))
         judge = JUDGE_OF[world]

@@ -94,6 +94,26 @@ def tiny_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+def test_readme_gym_make_line_runs(tiny_project: Path, monkeypatch) -> None:
+    """The README's ``gym.make("dpwa/MultiWOZ-v0", ...)`` line builds the env from the project it
+    is run in (its DB, vocabulary and the world's goal model), and the env plays."""
+    import gymnasium as gym
+
+    import dpwa_cli.sim.env  # noqa: F401  (registers the env)
+
+    lines = [ln.strip() for ln in README.read_text().splitlines()
+             if ln.strip().startswith('env = gym.make("dpwa/MultiWOZ-v0"')]
+    assert len(lines) == 1, lines
+    monkeypatch.chdir(tiny_project)
+    scope: dict = {"gym": gym}
+    exec(lines[0].split("  #")[0], scope)
+    env = scope["env"]
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (392,) and obs.any() and info["episode_seed"] == 0
+    assert env.unwrapped.resources.world.name == "paper"
+    env.close()
+
+
 @pytest.mark.parametrize("line", [c for c in COMMANDS if c.split()[1] in RUNNABLE])
 def test_readme_simulation_commands_run(line: str, tiny_project: Path, monkeypatch) -> None:
     monkeypatch.chdir(tiny_project)
