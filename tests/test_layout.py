@@ -1,0 +1,178 @@
+"""``dvc.yaml`` agrees with the house plan (``dpwa_cli.layout``): the same pairs, reward models,
+baselines and artifact paths; each stage passes the paths it writes; no execution setting can
+re-run a stage; and nothing imports the thin ``stages`` scripts."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from dpwa_cli import layout as plan
+from dpwa_cli.layout import Layout, rel
+
+REPO = Path(__file__).resolve().parents[1]
+LAYOUT = Layout(Path("."))  # dvc.yaml's paths are relative to the project root
+EVALUATOR = "dpwa_cli/multiwoz/evaluator.py"  # the code of r_Human, a pair's reward without a model
+
+
+@pytest.fixture(scope="module")
+def dvc() -> dict:
+    return yaml.safe_load((REPO / "dvc.yaml").read_text(encoding="utf-8"))
+
+
+def _path(p: Path) -> str:
+    return rel(p, LAYOUT.root)
+
+
+def _instances(dvc: dict, name: str) -> list[tuple[dict, dict]]:
+    """Each concrete stage of ``name``: (its definition, the ``key``/``item`` values it is
+    interpolated with; empty for a plain stage)."""
+    stage = dvc["stages"][name]
+    if "foreach" not in stage:
+        return [(stage, {})]
+    items = stage["foreach"]
+    if items == "${pairs}":
+        items = dvc["vars"][0]["pairs"]
+    if isinstance(items, dict):
+        return [(stage["do"], {"key": k, "item": v}) for k, v in items.items()]
+    return [(stage["do"], {"item": v}) for v in items]
+
+
+def _fill(text: str, names: dict) -> str:
+    """Interpolate ``${key}``, ``${item}`` and ``${item.<field>}``."""
+    def one(m: re.Match) -> str:
+        head, _, field = m.group(1).partition(".")
+        if head not in names:
+            return m.group(0)  # a params reference, e.g. ${train.monitor_reward}
+        value = names[head]
+        return str(value[field] if field else value)
+
+    return re.sub(r"\$\{([^}]+)\}", one, text)
+
+
+def _names(entries: list) -> list[str]:
+    """The paths of a deps/outs/params list (an entry may be a one-key mapping of options)."""
+    return [next(iter(e)) if isinstance(e, dict) else e for e in entries or []]
+
+
+def test_pair_stages_are_the_layouts_pairs_in_order(dvc: dict) -> None:
+    assert tuple(dvc["vars"][0]["pairs"]) == plan.PAIRS
+    assert tuple(n["key"] for _, n in _instances(dvc, "train")) == plan.PAIRS
+    assert tuple(n["key"] for _, n in _instances(dvc, "evaluate")) == plan.PAIRS
+    assert tuple(dvc["stages"]["baseline"]["foreach"]) == plan.BASELINES
+    assert tuple(dvc["stages"]["autoencoder"]["foreach"]) == plan.ENCODERS
+
+
+def test_reward_stages_are_the_layouts_reward_models(dvc: dict) -> None:
+    stages = dvc["stages"]["reward"]["foreach"]
+    assert set(stages) == set(plan.REWARD_MODEL_NAMES)
+    for name, item in stages.items():
+        assert name.startswith(f"gan-{item['enc']}-"), name  # the encoder its name says
+    assert set(plan.REWARD_MODELS.values()) <= set(stages)
+
+
+def test_each_pairs_vars_name_its_own_reward_start_and_params(dvc: dict) -> None:
+    from dpwa_cli.pipeline.runs import parse_pair
+    from dpwa_cli.pipeline.train import PPO_GROUPS
+
+    for pair, var in dvc["vars"][0]["pairs"].items():
+        spec, transfer = parse_pair(pair)
+        assert pair.startswith(plan.TRANSFER_PREFIX) == transfer
+        if spec.reward_model:
+            assert var["reward"] == _path(LAYOUT.reward_model(plan.REWARD_MODELS[spec.reward_model]))
+        else:
+            assert var["reward"] == EVALUATOR, pair
+        if spec.algorithm == "ppo":
+            assert var["start"] == _path(LAYOUT.pretrain_dir), pair
+            assert var["variant"] == (PPO_GROUPS[spec.agent] or "ppo"), pair
+        else:
+            assert var["start"] != _path(LAYOUT.pretrain_dir), pair
+            assert (REPO / var["start"]).is_file(), pair
+            assert var["variant"] == ("transfer" if transfer else "dqn"), pair
+        assert var["group"] == spec.algorithm, pair
+    assert (REPO / EVALUATOR).is_file()
+
+
+def test_stage_outputs_are_the_layouts_paths(dvc: dict) -> None:
+    """Every output of dvc.yaml is the path the layout gives it."""
+    expected = {
+        "fetch": lambda n: [LAYOUT.raw_dir],
+        "preprocess": lambda n: [LAYOUT.processed_dir, LAYOUT.preprocess_metrics],
+        "vocab": lambda n: [LAYOUT.vocab_dir, LAYOUT.data_metrics],
+        "goals": lambda n: [LAYOUT.goals_dir],
+        "autoencoder": lambda n: [LAYOUT.autoencoder(n["item"]),
+                                  LAYOUT.autoencoder_metrics(n["item"])],
+        "reward": lambda n: [LAYOUT.reward_model(n["key"]),
+                             LAYOUT.reward_dir(n["key"]) / "checkpoint.pt",
+                             LAYOUT.reward_metrics(n["key"])],
+        "pretrain": lambda n: [LAYOUT.pretrain_dir, LAYOUT.pretrain_metrics],
+        "train": lambda n: [LAYOUT.pair_dir(n["key"]), LAYOUT.train_metrics(n["key"])],
+        "evaluate": lambda n: [LAYOUT.eval_metrics(n["key"])],
+        "baseline": lambda n: [LAYOUT.eval_metrics(n["item"])],
+    }
+    assert set(dvc["stages"]) == {*expected, "report"}
+    for name, paths in expected.items():
+        for stage, names in _instances(dvc, name):
+            outs = [_fill(o, names) for o in _names(stage["outs"])]
+            assert outs == [_path(p) for p in paths(names)], (name, names)
+    for stage, names in _instances(dvc, "reward"):
+        plots = [_fill(o, names) for o in _names(stage["plots"])]
+        assert plots == [_path(LAYOUT.reward_plot(names["key"]))]
+    report = dvc["stages"]["report"]
+    for out in _names(report["outs"]) + _names(report["metrics"]):
+        assert Path(out).parent == Path(_path(LAYOUT.reports_dir)), out
+    assert _path(LAYOUT.eval_dir) in report["deps"] and _path(LAYOUT.policy_dir) in report["deps"]
+
+
+def test_every_stage_cmd_passes_its_outputs(dvc: dict) -> None:
+    """Each output (or the folder holding it) follows an option in the stage's command, so no
+    stage writes a path of its own choosing."""
+    for name in dvc["stages"]:
+        for stage, names in _instances(dvc, name):
+            tokens = _fill(stage["cmd"], names).split()
+            passed = {tokens[i + 1] for i, t in enumerate(tokens[:-1]) if t.startswith("--")}
+            for out in _names(stage.get("outs")) + _names(stage.get("metrics")) + \
+                    _names(stage.get("plots")):
+                out = Path(_fill(out, names))
+                assert {out.as_posix(), *(p.as_posix() for p in out.parents)} & passed, \
+                    f"{name} {names}: {out} not passed in {' '.join(tokens)}"
+
+
+def test_every_stage_runs_its_script_and_depends_on_its_code(dvc: dict) -> None:
+    for name in dvc["stages"]:
+        for stage, names in _instances(dvc, name):
+            cmd = _fill(stage["cmd"], names).split()
+            assert cmd[:2] == ["python", "-m"] and cmd[2].startswith("stages."), name
+            module = cmd[2].removeprefix("stages.")
+            deps = [_fill(d, names) for d in _names(stage["deps"])]
+            assert f"stages/{module}.py" in deps and f"dpwa_cli/pipeline/{module}.py" in deps, name
+            for dep in deps:  # the code it depends on exists (a moved module is followed)
+                if dep.startswith(("dpwa_cli/", "stages/")):
+                    assert (REPO / dep).exists(), f"{name}: dependency {dep} does not exist"
+
+
+def test_no_stage_depends_on_execution_settings_or_a_whole_train_group(dvc: dict) -> None:
+    """``execution`` says how seeds run, never what they compute; naming a whole ``train`` group
+    would re-run every stage for an execution-only change of it."""
+    for name in dvc["stages"]:
+        for stage, names in _instances(dvc, name):
+            for key in (_fill(k, names) for k in _names(stage.get("params"))):
+                assert key.split(".")[0] != "execution", (name, key)
+                assert key != "train", (name, key)
+
+
+_IMPORTS_STAGES = re.compile(r"^\s*(?:from\s+stages(?:\.\w+)*\s+import|import\s+stages\b)",
+                             re.MULTILINE)
+
+
+def test_nothing_imports_the_stage_scripts() -> None:
+    """``stages/`` holds only the scripts DVC runs; library, tests and benchmarks call
+    ``dpwa_cli.pipeline`` (a test runs a script as ``python -m stages.<x>``)."""
+    offenders = [rel(f, REPO) for folder in ("dpwa_cli", "tests", "benchmarks")
+                 for f in sorted((REPO / folder).rglob("*.py"))
+                 if _IMPORTS_STAGES.search(f.read_text(encoding="utf-8"))
+                 or "import_module(\"stages" in f.read_text(encoding="utf-8")]
+    assert offenders == []
