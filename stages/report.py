@@ -20,7 +20,7 @@ def main() -> None:
                     help="external judges' results (default <out>/judges.json; optional)")
     args = ap.parse_args()
     summary = report.run(params.load(args.params), args.metrics_dir, args.policy_dir, args.out,
-                         report.git_revision(), args.judges)
+                         report.git_revision(LAYOUT.root), args.judges)
     print(f"wrote {args.out}/results.md, figures/, curves/ and metrics.json "
           f"({sum(1 for k in summary if k not in ('reward', 'data'))} evaluated pairs)")
 

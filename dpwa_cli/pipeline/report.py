@@ -12,7 +12,7 @@ from dpwa_cli.atomic import atomic_path, write_text
 from dpwa_cli.report import aggregate, figures, monitor, results, tables, worlds
 
 
-def git_revision(cwd: Path = Path(".")) -> str:
+def git_revision(cwd: Path) -> str:
     """``git rev-parse --short HEAD``, or "unknown" outside a git repository."""
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=cwd, capture_output=True,
@@ -67,5 +67,6 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
 
 def main_table(metrics_dir: Path, params_path: Path, git_rev: str | None = None) -> Table:
     """The DQN-family (Table 1) + baselines table for ``dpwa report`` (rich)."""
-    ctx = context(params.load(params_path), git_rev if git_rev is not None else git_revision())
+    ctx = context(params.load(params_path),
+                  git_rev if git_rev is not None else git_revision(Path(params_path).parent))
     return tables.main_table(aggregate.load_evals(Path(metrics_dir) / "eval"), ctx)
