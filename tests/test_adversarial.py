@@ -20,7 +20,7 @@ from dpwa_cli.agents.buffers import HumanData
 from dpwa_cli.agents.networks import mlp
 from dpwa_cli.agents.ppo import PPOConfig
 from dpwa_cli.errors import DpwaError
-from tests.test_agents import ToyDialogue
+from tests.fixtures.toy import ToyDialogue
 
 CONFIG = PPOConfig(disc_lr=5e-3, disc_batch=64, disc_pretrain_steps=600,
                    disc_pretrain_eval_every=20, disc_pretrain_patience=5)

@@ -1,7 +1,7 @@
 """The agent API for other toolkits: ``dpwa_cli.agents.load`` of a trained policy, the warm start
 and the rule system from any working directory, without gymnasium; user acts checked against the
 ontology; acts the tracker ignores listed in ``last_unknown``. Uses the tiny world of
-test_session.py, laid out as a project directory (dvc.yaml, data/, models/)."""
+tests/fixtures/tiny_world.py, laid out as a project directory (dvc.yaml, data/, models/)."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ from dpwa_cli.agents.checkpoint import save_policy
 from dpwa_cli.agents.networks import mlp
 from dpwa_cli.agents.system_agent import PolicyAgent, RuleAgent, check_user_act
 from dpwa_cli.errors import DpwaError
+from tests.fixtures.tiny_world import TABLES, tiny_vocab
 from tests.helpers import write_project
-from tests.test_session import TABLES, tiny_vocab
 
 REPO = Path(__file__).resolve().parents[1]
 N_ACTIONS = len(tiny_vocab())

@@ -7,11 +7,9 @@ import warnings
 from dataclasses import replace
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
 
 from dpwa_cli.agents import dqn, ppo
@@ -29,53 +27,7 @@ from dpwa_cli.agents.networks import mlp, policy_net
 from dpwa_cli.agents.registry import PAIRS, pair_from_name, train_run, validate_pair
 from dpwa_cli.agents.supervised import SupervisedConfig, train_supervised
 from dpwa_cli.errors import DpwaError
-
-N_IDS = 4  # the toy's distinct requests; action a serves request a % N_IDS
-
-
-class ToyDialogue(gym.Env):
-    """Serve ``n_slots`` user requests in order; the user hangs up after ``patience`` wrong actions.
-
-    Bits 0:4 one-hot the request the user makes now, bits 10:12 the progress, bits 20:392 are
-    sparse noise. Action a serves request a % 4 (75 of the 300 actions are right); a wrong one
-    makes the user repeat, or hang up. r_Human style: -1 a turn, +80 on success, -40 on failure.
-    With the defaults a random policy succeeds 1/16 of the time, a perfect one always, in 2 turns.
-    """
-
-    metadata = {"render_modes": []}
-
-    def __init__(self, n_slots: int = 2, patience: int = 0, noise: float = 0.03):
-        self.observation_space = spaces.MultiBinary(392)
-        self.action_space = spaces.Discrete(300)
-        self.n_slots, self.patience, self.noise = n_slots, patience, noise
-
-    def _obs(self) -> np.ndarray:
-        obs = (self.np_random.random(392) < self.noise).astype(np.uint8)
-        obs[:20] = 0
-        obs[self.goal[self.progress]] = 1
-        obs[10 + self.progress] = 1
-        return obs
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.goal = self.np_random.integers(0, N_IDS, self.n_slots)
-        self.progress, self.turns, self.wrong = 0, 0, 0
-        return self._obs(), {}
-
-    def step(self, action):
-        self.turns += 1
-        if int(action) % N_IDS == self.goal[self.progress]:
-            self.progress += 1
-        else:
-            self.wrong += 1
-        success = self.progress == self.n_slots
-        if success or self.wrong > self.patience:
-            info = {"success": success, "complete": success, "turns": 2 * self.turns}
-            return np.zeros(392, np.uint8), (80.0 if success else -40.0), True, False, info
-        return self._obs(), -1.0, False, False, {}
-
-    def oracle(self, rng: np.random.Generator) -> int:
-        return int(self.goal[self.progress] + N_IDS * rng.integers(300 // N_IDS))
+from tests.fixtures.toy import DQN_TOY, SMALL_DQN, ToyDialogue, toy_env, toy_human, toy_log_d
 
 
 class CrashingEnv(ToyDialogue):
@@ -92,33 +44,6 @@ class CrashingEnv(ToyDialogue):
         return super().step(action)
 
 
-def toy_env(seed: int) -> ToyDialogue:
-    return ToyDialogue()
-
-
-def toy_log_d(states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """A stand-in learned reward: log D high for the right action, low otherwise."""
-    right = actions % N_IDS == states[:, :N_IDS].argmax(axis=1)
-    return np.where(right, -0.1, -2.0).astype(np.float32)
-
-
-def toy_human(n_dialogues: int = 1000) -> HumanData:
-    """Oracle dialogues on goal seeds outside the training and evaluation ranges."""
-    env, rng = ToyDialogue(), np.random.default_rng(0)
-    rows = []
-    for k in range(n_dialogues):
-        obs, _ = env.reset(seed=5_000_000 + k)
-        done = False
-        while not done:
-            a = env.oracle(rng)
-            nxt, _, term, trunc, _ = env.step(a)
-            done = term or trunc
-            rows.append((obs, a, nxt, done))
-            obs = nxt
-    s, a, s2, d = map(np.array, zip(*rows, strict=True))
-    return HumanData.from_arrays(s, a, s2, d)
-
-
 @pytest.fixture(scope="module")
 def human() -> HumanData:
     return toy_human()
@@ -132,10 +57,7 @@ def warm_policy(human: HumanData) -> dict:
     return state
 
 
-# Toy-sized settings: the reference cadence scaled down, fast-learning PPO.
-DQN_TOY = dqn.DQNConfig(max_frames=3000, train_every=50, train_iterations=50,
-                        target_update_every=100, eval_every=1000, eval_episodes=50,
-                        expert_decay_frames=1500)
+# Toy-sized settings (DQN_TOY: tests/fixtures/toy.py): fast-learning PPO.
 PPO_TOY = ppo.PPOConfig(max_frames=4000, actor_lr=3e-2, batch_frames=250, eval_every=1000,
                         eval_episodes=50, critic_warmup_episodes=0, disc_every=1,
                         disc_lr=5e-3, disc_pretrain_steps=300, teacher_forcing_every=0)
@@ -208,8 +130,6 @@ def _greedy(state_dict: dict):
 
 # --- determinism and resume ---------------------------------------------------------------------
 
-SMALL_DQN = replace(DQN_TOY, max_frames=900, eval_every=300, eval_episodes=10,
-                    warm_start="keep")
 SMALL_PPO = replace(PPO_TOY, max_frames=1000, batch_frames=200, eval_every=400,
                     eval_episodes=10, reward="gail", teacher_forcing_every=2, disc_every=2)
 
@@ -417,10 +337,10 @@ def test_registry_pairs_and_errors(tmp_path: Path, human: HumanData) -> None:
 
 def test_agents_run_on_the_multiwoz_env(tmp_path: Path) -> None:
     """Smoke: both algorithms against the real env (tiny DB, 150-action vocabulary)."""
-    session = pytest.importorskip("tests.test_session")
     from dpwa_cli.sim.env import MultiWozEnv
+    from tests.fixtures.tiny_world import tiny_resources
 
-    res = session.tiny_resources(goal_model=True)
+    res = tiny_resources(goal_model=True)
 
     def env_fn(seed: int) -> MultiWozEnv:
         return MultiWozEnv(resources=res)

@@ -179,7 +179,7 @@ def test_reward_score(tmp_path: Path, monkeypatch) -> None:
     from dpwa_cli.reward.autoencoder import AutoencoderConfig, train_autoencoder
     from dpwa_cli.reward.gan import train_reward
     from dpwa_cli.reward.model import RewardModel, score_split
-    from tests.test_reward import N_ACTIONS, TINY, TRAIN, VAL, _table
+    from tests.fixtures.reward_data import N_ACTIONS, TINY, TRAIN, VAL, write_pairs_table
 
     monkeypatch.chdir(tmp_path)
     config = AutoencoderConfig(kind="vae", epochs=1, batch_size=64, hidden=16, latent=8)
@@ -190,7 +190,7 @@ def test_reward_score(tmp_path: Path, monkeypatch) -> None:
     rows = [{"id": f"d{i // 4}", "domains": list(d), "state": s, "action": int(a)}
             for i, (s, a, d) in enumerate(zip(VAL.states, VAL.actions, VAL.domains, strict=True))]
     (tmp_path / "data/vocab").mkdir(parents=True)
-    _table(tmp_path / "data/vocab/val.parquet", rows)
+    write_pairs_table(tmp_path / "data/vocab/val.parquet", rows)
 
     result = runner.invoke(app, ["reward", "score", "--reward", "gan-vae", "--split", "val"],
                            terminal_width=100)
@@ -271,11 +271,11 @@ def _write_train_table(path: Path) -> None:
 
 @pytest.mark.slow
 def test_adhoc_train_writes_outside_the_pipeline(tmp_path: Path, monkeypatch) -> None:
-    """`dpwa train --seeds 7 --frames 200` in the tiny world of test_session.py: the run lands in
+    """`dpwa train --seeds 7 --frames 200` in the tiny world of fixtures/tiny_world.py: the run lands in
     runs/adhoc/<pair>/seed7; models/policy and metrics/train are not created."""
     from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
     from dpwa_cli.multiwoz.ontology import DOMAINS
-    from tests.test_session import TABLES, TAXI, tiny_split, tiny_vocab
+    from tests.fixtures.tiny_world import TABLES, TAXI, tiny_split, tiny_vocab
 
     monkeypatch.chdir(tmp_path)
     db = tmp_path / "data/raw/multiwoz/db"

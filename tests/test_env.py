@@ -18,7 +18,7 @@ from dpwa_cli.sim import ENV_ID
 from dpwa_cli.sim.env import MultiWozEnv, SimResources
 from dpwa_cli.sim.session import SessionConfig, episode_seeds
 from dpwa_cli.sim.vector import BatchedSessions, VectorMultiWozEnv
-from tests.test_session import TABLES, TAXI, tiny_resources, tiny_split, tiny_vocab
+from tests.fixtures.tiny_world import TABLES, TAXI, tiny_resources, tiny_split, tiny_vocab
 
 
 @pytest.fixture(scope="module")

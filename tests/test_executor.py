@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from dpwa_cli.agents.executor import run_jobs
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.pipeline.executor import run_jobs
 
 
 def square(x: int) -> int:

@@ -447,7 +447,7 @@ def test_real_paper_world_keeps_some_equal_train_routes(real):
 
 @pytest.mark.mirror
 def test_goals_stage_writes_three_models(tmp_path: Path, mirror_dir: Path):
-    from stages import goals as stage
+    from dpwa_cli.pipeline import goals as stage
 
     raw = tmp_path / "raw"
     raw.mkdir()

@@ -1,6 +1,6 @@
 """``dvc.yaml`` agrees with the house plan (``dpwa_cli.layout``): the same pairs, reward models,
 baselines and artifact paths; each stage passes the paths it writes; no execution setting can
-re-run a stage; and nothing imports the thin ``stages`` scripts."""
+re-run a stage. Also the test tree's own plan: no test module imports another."""
 
 from __future__ import annotations
 
@@ -164,15 +164,12 @@ def test_no_stage_depends_on_execution_settings_or_a_whole_train_group(dvc: dict
                 assert key != "train", (name, key)
 
 
-_IMPORTS_STAGES = re.compile(r"^\s*(?:from\s+stages(?:\.\w+)*\s+import|import\s+stages\b)",
-                             re.MULTILINE)
-
-
-def test_nothing_imports_the_stage_scripts() -> None:
-    """``stages/`` holds only the scripts DVC runs; library, tests and benchmarks call
-    ``dpwa_cli.pipeline`` (a test runs a script as ``python -m stages.<x>``)."""
-    offenders = [rel(f, REPO) for folder in ("dpwa_cli", "tests", "benchmarks")
-                 for f in sorted((REPO / folder).rglob("*.py"))
-                 if _IMPORTS_STAGES.search(f.read_text(encoding="utf-8"))
-                 or "import_module(\"stages" in f.read_text(encoding="utf-8")]
+def test_no_test_module_imports_another() -> None:
+    """Tests share their worlds through conftest.py, tests/helpers.py and tests/fixtures/, so a
+    module runs alone and no test is collected twice. (``tests/test_layers.py`` checks that
+    nothing imports the ``stages`` scripts.)"""
+    pattern = re.compile(r"^\s*(?:from\s+tests\.test_\w+\s+import|import\s+tests\.test_)|"
+                         r"[\"']tests\.test_\w+[\"']", re.MULTILINE)
+    offenders = [f.name for f in sorted((REPO / "tests").rglob("*.py"))
+                 if pattern.search(f.read_text(encoding="utf-8"))]
     assert offenders == []

@@ -18,8 +18,8 @@ import torch
 
 from dpwa_cli import atomic, torch_files
 from dpwa_cli.agents.checkpoint import save_policy
-from dpwa_cli.pipeline.runs import recover, staging_dirs, train_protected
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.pipeline.runs import recover, staging_dirs, train_protected
 from dpwa_cli.report import aggregate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -177,7 +177,7 @@ TRAIN = """
     import dpwa_cli.pipeline.runs as runs
     from dpwa_cli.agents import dqn
     from dpwa_cli.atomic import lock
-    from tests.test_agents import SMALL_DQN, ToyDialogue, toy_log_d
+    from tests.fixtures.toy import SMALL_DQN, ToyDialogue, toy_log_d
 
     out, seed, kill = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
     steps = [0]

@@ -81,11 +81,11 @@ def test_readme_command_parses_and_has_help(line: str) -> None:
 
 @pytest.fixture(scope="module")
 def tiny_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The tiny world of test_session.py as a project: DB, vocabulary, every goal model name."""
+    """The tiny world (fixtures/tiny_world.py) as a project: DB, vocabulary, every goal model."""
     from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
     from dpwa_cli.sim.world import GOAL_MODEL_NAMES
+    from tests.fixtures.tiny_world import TABLES, tiny_split, tiny_vocab
     from tests.helpers import write_project
-    from tests.test_session import TABLES, tiny_split, tiny_vocab
 
     root = write_project(tmp_path_factory.mktemp("readme"), TABLES, tiny_vocab())
     model = estimate_goal_model(tiny_split())

@@ -13,7 +13,7 @@ import torch
 
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.reward.autoencoder import AutoencoderConfig, embed, train_autoencoder
-from dpwa_cli.reward.data import Pairs, domain_mask, load_pairs, load_states
+from dpwa_cli.reward.data import domain_mask, load_pairs, load_states
 from dpwa_cli.reward.gan import (
     Discriminator,
     GanConfig,
@@ -27,28 +27,9 @@ from dpwa_cli.reward.gan import (
 )
 from dpwa_cli.reward.model import RewardModel, score_split
 from dpwa_cli.seeding import torch_generator as make_generator
-
-N_ACTIONS = 8
-
+from tests.fixtures.reward_data import N_ACTIONS, TINY, TRAIN, VAL, write_pairs_table
 
 pytestmark = pytest.mark.usefixtures("one_thread")
-
-
-def synth(n: int, seed: int) -> Pairs:
-    """States with 3 code bits (the action is their binary value) and 3 random noise bits."""
-    rng = np.random.default_rng(seed)
-    s = np.zeros((n, 392), np.uint8)
-    s[:, :3] = rng.random((n, 3)) < 0.5
-    np.put_along_axis(s, rng.integers(3, 40, size=(n, 3)), 1, axis=1)
-    a = s[:, :3].astype(np.int64) @ np.array([1, 2, 4])
-    domains = tuple(("hotel",) if i % 3 == 0 else ("train", "taxi") for i in range(n))
-    return Pairs(s, a, domains)
-
-
-TRAIN, VAL = synth(400, 0), synth(200, 1)
-TINY = GanConfig(epochs=2, batch_size=32, history_size=300, n_eval_generated=100, noise_dim=16,
-                 gen_hidden=32, gen_action_hidden=32, gen_state_hidden=32, disc_state_proj=16,
-                 disc_action_proj=16, disc_hidden=16, lr=5e-3)
 
 
 @pytest.fixture(scope="module")
@@ -274,26 +255,12 @@ def test_reward_model_load_errors(tmp_path):
 # --------------------------------------------------------------------------- Parquet reader
 
 
-def _table(path, rows):
-    state_type = pa.list_(pa.uint8(), 392)
-    flat = np.concatenate([r["state"] for r in rows]).astype(np.uint8)
-    table = pa.table({
-        "dialogue_id": pa.array([r["id"] for r in rows]),
-        "turn": pa.array(list(range(len(rows))), pa.int32()),
-        "domains": pa.array([r["domains"] for r in rows], pa.list_(pa.string())),
-        "state": pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.uint8()), 392),
-        "action": pa.array([r["action"] for r in rows], pa.int32()),
-    })
-    assert table.schema.field("state").type == state_type
-    pq.write_table(table, path)
-
-
 def test_load_pairs(tmp_path):
     bits = np.eye(392, dtype=np.uint8)
     rows = [{"id": "a", "domains": ["hotel", "taxi"], "state": bits[0], "action": 5},
             {"id": "b", "domains": ["train"], "state": bits[1], "action": 7},
             {"id": "c", "domains": [], "state": bits[2], "action": 0}]
-    _table(tmp_path / "t.parquet", rows)
+    write_pairs_table(tmp_path / "t.parquet", rows)
     states, actions, domains = load_pairs(tmp_path / "t.parquet")
     assert states.shape == (3, 392) and states.dtype == np.uint8
     assert np.array_equal(states, bits[:3]) and actions.tolist() == [5, 7, 0]
@@ -303,7 +270,7 @@ def test_load_pairs(tmp_path):
     assert np.array_equal(load_states(tmp_path / "t.parquet"), bits[:3])
     with pytest.raises(DpwaError, match="not found"):
         load_pairs(tmp_path / "missing.parquet")
-    pq.write_table(pa.table({"state": [1, 2]}), tmp_path / "bad.parquet")
+    pq.writewrite_pairs_table(pa.table({"state": [1, 2]}), tmp_path / "bad.parquet")
     with pytest.raises(DpwaError, match="bad.parquet"):
         load_pairs(tmp_path / "bad.parquet")
 
@@ -328,7 +295,7 @@ def test_stages_smoke(tmp_path):
         rows = [{"id": f"d{i // 4}", "domains": list(d), "state": s, "action": int(a)}
                 for i, (s, a, d) in enumerate(zip(pairs.states, pairs.actions, pairs.domains,
                                                   strict=True))]
-        _table(tmp_path / f"{split}.parquet", rows)
+        write_pairs_table(tmp_path / f"{split}.parquet", rows)
     (tmp_path / "actions.json").write_text(json.dumps(ActionVocab([[a] for a in ATOMS]).to_json()))
     small = {k: v for k, v in dataclasses.asdict(TINY).items()
              if k not in ("seed", "exclude_domains", "report_domains", "action_repr")}

@@ -1,6 +1,6 @@
 """Stable-Baselines3 on ``dpwa/MultiWOZ-v0``: SB3's env checker passes, DQN and PPO train a few
 thousand steps (with r_Human and with the learned-reward wrapper), and SB3's success logging
-reads ``info["is_success"]``. Uses the tiny world of test_session.py (no pipeline artifacts)."""
+reads ``info["is_success"]``. Uses the tiny world of fixtures/tiny_world.py (no pipeline artifacts)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import pytest
 from dpwa_cli.reward.wrappers import LearnedReward
 from dpwa_cli.sim import ENV_ID
 from dpwa_cli.sim.env import SimResources
-from tests.test_session import tiny_resources
-from tests.test_wrappers import FakeReward
+from tests.fixtures.tiny_world import tiny_resources
+from tests.fixtures.toy import FakeReward
 
 sb3 = pytest.importorskip("stable_baselines3")
 from stable_baselines3.common.env_checker import check_env  # noqa: E402

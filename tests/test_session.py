@@ -1,7 +1,5 @@
-"""DialogueSession: seeding, the step order, metrics, the turn cap, malformed acts, simulate.
-
-The tiny world (DB, vocabulary, goals) defined here is shared with test_env.py and test_synth.py.
-"""
+"""DialogueSession: seeding, the step order, metrics, the turn cap, malformed acts, simulate
+(in the tests' tiny world, tests/fixtures/tiny_world.py)."""
 
 from __future__ import annotations
 
@@ -11,9 +9,9 @@ import pytest
 
 from dpwa_cli.data.convlab import load_split
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.multiwoz.actions import ActionVocab, build_vocab, counts_from_dialogues
+from dpwa_cli.multiwoz.actions import build_vocab, counts_from_dialogues
 from dpwa_cli.multiwoz.db import Database
-from dpwa_cli.multiwoz.goals import Goal, estimate_goal_model
+from dpwa_cli.multiwoz.goals import estimate_goal_model
 from dpwa_cli.multiwoz.state import STATE_DIM
 from dpwa_cli.sim.env import SimResources
 from dpwa_cli.sim.session import (
@@ -29,120 +27,7 @@ from dpwa_cli.sim.session import (
     simulate,
     well_formed,
 )
-
-MIRROR = Path(__file__).parents[2] / "shared/multiwoz"
-
-# --- the tiny world ---------------------------------------------------------------------------
-
-TABLES: dict[str, list[dict]] = {
-    "restaurant": [
-        {"name": "pizza place", "area": "centre", "food": "italian", "pricerange": "cheap",
-         "phone": "01223000001", "postcode": "cb11aa", "address": "1 main street"},
-        {"name": "curry house", "area": "east", "food": "indian", "pricerange": "moderate",
-         "phone": "01223000002", "postcode": "cb12bb", "address": "2 east road"},
-        {"name": "golden wok", "area": "centre", "food": "chinese", "pricerange": "cheap",
-         "phone": "01223000003", "postcode": "cb13cc", "address": "3 market hill"},
-    ],
-    "hotel": [
-        {"name": "a house", "area": "north", "parking": "yes", "internet": "yes", "stars": "4",
-         "type": "guesthouse", "pricerange": "cheap", "phone": "01223000011",
-         "postcode": "cb41aa", "address": "4 north road"},
-        {"name": "b hotel", "area": "north", "parking": "no", "internet": "yes", "stars": "3",
-         "type": "hotel", "pricerange": "expensive", "phone": "01223000012",
-         "postcode": "cb42bb", "address": "5 north road"},
-    ],
-    "attraction": [
-        {"name": "museum one", "area": "west", "type": "museum", "entrance fee": "free",
-         "phone": "01223000021", "postcode": "cb31aa", "address": "6 west road"},
-        {"name": "big park", "area": "south", "type": "park", "entrance fee": "free",
-         "phone": "01223000022", "postcode": "cb32bb", "address": "7 south road"},
-    ],
-    "hospital": [{"department": "cardiology", "phone": "01223000031"}],
-    "police": [{"name": "parkside police station", "address": "parkside", "phone": "01223000041",
-                "postcode": "cb11jg"}],
-    "train": [
-        {"trainID": "TR0001", "day": "monday", "departure": "cambridge", "destination": "ely",
-         "leaveAt": "09:30", "arriveBy": "09:50", "duration": "20 minutes", "price": "4 pounds"},
-        {"trainID": "TR0002", "day": "monday", "departure": "ely", "destination": "cambridge",
-         "leaveAt": "10:30", "arriveBy": "10:50", "duration": "20 minutes", "price": "4 pounds"},
-        {"trainID": "TR0003", "day": "friday", "departure": "cambridge", "destination": "ely",
-         "leaveAt": "17:45", "arriveBy": "18:05", "duration": "20 minutes", "price": "4 pounds"},
-    ],
-}
-TAXI = {"taxi_colors": ["black", "white"], "taxi_types": ["toyota", "skoda"]}
-
-
-def _spec(info=None, reqt=None, book=None, fail_info=None, fail_book=None) -> dict:
-    return {"info": info or {}, "reqt": reqt or [], "book": book or {},
-            "fail_info": fail_info or {}, "fail_book": fail_book or {}}
-
-
-GOALS: tuple[Goal, ...] = (
-    Goal(["restaurant"], {"restaurant": _spec(
-        {"food": "italian", "area": "centre"}, ["phone"],
-        {"people": "2", "day": "monday", "time": "18:00"})}),
-    Goal(["hotel", "train"], {
-        "hotel": _spec({"area": "north", "parking": "yes"},
-                       book={"people": "1", "day": "friday", "stay": "2"}),
-        "train": _spec({"departure": "cambridge", "destination": "ely", "day": "monday",
-                        "leaveAt": "09:00"}, ["price", "trainID"]),
-    }),
-    Goal(["attraction", "taxi"], {
-        "attraction": _spec({"type": "museum"}, ["address"], fail_info={"type": "cinema"}),
-        "taxi": _spec({"departure": "museum one", "destination": "a house", "leaveAt": "10:00"},
-                      ["car type", "phone"]),
-    }),
-    Goal(["police"], {"police": _spec(reqt=["phone", "address"])}),
-)
-
-
-def _dialogue(goal: Goal) -> dict:
-    """A ConvLab dialogue of ``goal`` whose system turns carry a few common acts."""
-    log = []
-    for d in goal.domains:
-        log.append({"text": "", "dialog_act": {f"{d.capitalize()}-Inform": [["none", "none"]]},
-                    "span_info": [], "metadata": {}})
-        log.append({"text": "", "dialog_act": {"general-reqmore": [["none", "none"]],
-                                              "Booking-Book": [["Ref", "00000000"]]},
-                    "span_info": [], "metadata": {}})
-    return {"goal": goal_layout_for_test(goal), "log": log}
-
-
-def goal_layout_for_test(goal: Goal) -> dict:
-    out: dict = {d: dict(goal.spec[d]) for d in goal.domains}
-    out.update(topic={}, message=[])
-    return out
-
-
-def tiny_db() -> Database:
-    return Database(TABLES, TAXI)
-
-
-def tiny_vocab() -> ActionVocab:
-    """The 140 reference entries, a few composites, and two malformed ones (150 in all)."""
-    counts = {
-        ("Booking-Book-Ref", "Restaurant-Inform-Name"): 9,
-        ("Booking-Book-Ref", "Hotel-Inform-Name"): 8,
-        ("Train-Inform-Id", "Train-Inform-Ticket"): 7,
-        ("Booking-Request-People", "Booking-Request-Day"): 6,
-        ("Train-OfferBooked-Ref", "Train-Inform-Id"): 5,
-        ("Restaurant-Inform-Choice", "Restaurant-Inform-Name"): 4,
-        ("Hotel-Inform-Stay",): 3,          # Stay is no Hotel DA slot: malformed
-        ("Hotel-Frobnicate-Area",): 2,      # unknown intent: malformed
-        ("Taxi-Request-Depart", "Taxi-Request-Dest"): 1,
-        ("general-bye-none", "general-welcome-none"): 1,
-    }
-    return build_vocab(counts, size=150)
-
-
-def tiny_split() -> dict[str, dict]:
-    return {f"T{i:03d}": _dialogue(g) for i, g in enumerate(GOALS)}
-
-
-def tiny_resources(goal_model: bool = False) -> SimResources:
-    db = tiny_db()
-    goals = estimate_goal_model(tiny_split()) if goal_model else GOALS
-    return SimResources.build(db, tiny_vocab(), goals)
+from tests.fixtures.tiny_world import GOALS, tiny_resources
 
 
 @pytest.fixture(scope="module")
@@ -304,12 +189,10 @@ def test_format_dialogue_lines(res: SimResources) -> None:
 
 
 @pytest.fixture(scope="module")
-def real() -> SimResources:
-    if not (MIRROR / "val.json.zip").exists():
-        pytest.skip(f"MultiWOZ mirror not found at {MIRROR}")
-    val = load_split(MIRROR / "val.json.zip")
-    return SimResources.build(Database.load(MIRROR / "db"), build_vocab(counts_from_dialogues(val)),
-                              estimate_goal_model(val))
+def real(mirror_dir: Path) -> SimResources:
+    val = load_split(mirror_dir / "val.json.zip")
+    return SimResources.build(Database.load(mirror_dir / "db"),
+                              build_vocab(counts_from_dialogues(val)), estimate_goal_model(val))
 
 
 @pytest.mark.mirror

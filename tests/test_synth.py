@@ -13,9 +13,9 @@ from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
 from dpwa_cli.multiwoz.goals import goal_from_dialogue, load_goal_model
 from dpwa_cli.multiwoz.replay import replay_split
-from dpwa_cli.sim.synth import METADATA_LAYOUT, save, synthesise
 from dpwa_cli.pipeline import goals as goals_stage
-from tests.test_session import GOALS, tiny_db, tiny_split, tiny_vocab
+from dpwa_cli.sim.synth import METADATA_LAYOUT, save, synthesise
+from tests.fixtures.tiny_world import GOALS, tiny_db, tiny_split, tiny_vocab
 
 MIRROR = Path(__file__).parents[2] / "shared/multiwoz"
 

@@ -1,5 +1,5 @@
 """SystemAgent: its own tracker sees the env's states, checkpoint loading, the rule agent,
-converse, and the error messages. Uses the tiny world of test_session.py (also written to disk)."""
+converse, and the error messages. Uses the tiny world of fixtures/tiny_world.py (also written to disk)."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ from dpwa_cli.sim.session import (
     run_episode,
     well_formed,
 )
-from tests.test_session import GOALS, TABLES, TAXI, tiny_resources, tiny_vocab
+from tests.fixtures.tiny_world import GOALS, TABLES, TAXI, tiny_resources, tiny_vocab
 
 N_ACTIONS = len(tiny_vocab())
 

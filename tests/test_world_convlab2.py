@@ -1,6 +1,6 @@
 """The ``convlab2`` world (ConvLab-2's agenda user and MultiWozEvaluator).
 
-Unit tests use hand-made goals and acts on the tiny DB of test_session.py; the ``peer`` tests
+Unit tests use hand-made goals and acts on the tiny DB of fixtures/tiny_world.py; the ``peer`` tests
 play ConvLab-2's rule system (../shared/peer) inside the convlab2 world, and run ConvLab-2's own
 user next to :class:`Convlab2AgendaUser` act for act.
 """
@@ -20,8 +20,9 @@ from dpwa_cli.multiwoz.goals import Goal
 from dpwa_cli.sim.agenda import AgendaConfig, AgendaUser, Convlab2AgendaUser
 from dpwa_cli.sim.session import DialogueSession, SessionConfig
 from dpwa_cli.sim.world import WORLDS
+from tests.fixtures.tiny_world import TABLES, tiny_db
+from tests.fixtures.tiny_world import spec as _spec
 from tests.helpers import kept_random_state, play_in_world, quiet_agent, user_lockstep
-from tests.test_session import TABLES, _spec, tiny_db
 
 PEER = Path(__file__).resolve().parents[2] / "shared" / "peer"
 CL2 = AgendaConfig(choice_any=True, notbook=True, same_ref_p=0.3)

@@ -1,6 +1,6 @@
 """The ``paper`` world (the paper's ConvLab-1 user and evaluator) and external act-level agents.
 
-Unit tests use hand-made goals and acts on the tiny DB of test_session.py; the ``peer`` test
+Unit tests use hand-made goals and acts on the tiny DB of fixtures/tiny_world.py; the ``peer`` test
 plays the paper's own rule system (../shared/peer/convlab1) inside the paper world.
 """
 
@@ -20,8 +20,9 @@ from dpwa_cli.sim.agenda import AgendaConfig, AgendaUser, PaperAgendaUser
 from dpwa_cli.sim.external import load_factory, play, play_episode
 from dpwa_cli.sim.session import DialogueSession, SessionConfig
 from dpwa_cli.sim.world import WORLDS
+from tests.fixtures.tiny_world import GOALS, TABLES, tiny_db
+from tests.fixtures.tiny_world import spec as _spec
 from tests.helpers import kept_random_state, play_in_world, quiet_agent, user_lockstep
-from tests.test_session import GOALS, TABLES, _spec, tiny_db
 
 PEER_CL1 = Path(__file__).resolve().parents[2] / "shared" / "peer" / "convlab1"
 PAPER = AgendaConfig(time_aware=False, paper_compat=True)

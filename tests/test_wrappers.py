@@ -16,27 +16,8 @@ from dpwa_cli.errors import DpwaError
 from dpwa_cli.reward.wrappers import LearnedReward, RewardMonitor
 from dpwa_cli.sim import ENV_ID
 from dpwa_cli.sim.env import MultiWozEnv, SimResources
-from tests.test_session import tiny_resources
-
-
-class FakeReward:
-    """RewardModel-like: D depends on the state bits and the action; records its inputs."""
-
-    def __init__(self) -> None:
-        self.calls: list[tuple[np.ndarray, np.ndarray]] = []
-
-    def d(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        assert states.dtype == np.uint8 and states.ndim == 2 and actions.dtype == np.int64
-        self.calls.append((states.copy(), actions.copy()))
-        return fake_d(states, actions)
-
-    def log_d(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        return np.log(self.d(states, actions)).astype(np.float32)
-
-
-def fake_d(states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    s = states.astype(np.int64) @ np.arange(1, states.shape[1] + 1)
-    return ((s + 3 * actions) % 97 + 1).astype(np.float32) / 100.0
+from tests.fixtures.tiny_world import tiny_resources
+from tests.fixtures.toy import FakeReward, fake_d
 
 
 def _policy(obs: np.ndarray, n: int = 150) -> int:
