@@ -1,5 +1,6 @@
 """Every agent × reward pair of dvc.yaml trains and evaluates end to end (mirror profile, tiny
-budget, 2 seeds on 2 workers), plus the stages' error behaviour."""
+budget, 2 seeds on 2 workers), plus the stages' error behaviour. Every test shares the module's
+built project (a minute or more), so the module is ``slow``."""
 
 from __future__ import annotations
 
@@ -13,8 +14,10 @@ import pytest
 import yaml
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.layout import PAIRS, Layout
 
 REPO = Path(__file__).resolve().parents[1]
+pytestmark = [pytest.mark.mirror, pytest.mark.slow]
 
 
 def dvc_pairs() -> list[str]:
@@ -28,7 +31,8 @@ def tiny_params() -> dict:
     p["reward"].update(epochs=1, n_eval_generated=200)
     p["pretrain"].update(eval_dialogues=5)
     p["pretrain"]["policy"]["epochs"] = 2
-    p["train"].update(seeds=2, frames=400, eval_every=200, eval_episodes=4, workers=2)
+    p["train"].update(seeds=2, frames=400, eval_every=200, eval_episodes=4)
+    p["execution"]["workers"] = 2
     p["dqn"].update(train_iterations=10)
     p["ppo"].update(batch_frames=100, critic_warmup_episodes=2, disc_pretrain_steps=20,
                     disc_pretrain_frames=200)
@@ -40,82 +44,73 @@ def tiny_params() -> dict:
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory, mirror_dir: Path):
-    """A working directory with every stage up to `pretrain` built on the mirror at tiny size."""
-    from stages import autoencoder, goals, preprocess, pretrain, reward, vocab
+    """A project (its :class:`Layout`) with every stage up to `pretrain` built on the mirror at
+    tiny size; nothing is resolved against the working directory."""
+    from dpwa_cli.pipeline import autoencoder, goals, preprocess, pretrain, reward, vocab
 
-    work = tmp_path_factory.mktemp("pipeline")
-    old = Path.cwd()
-    os.chdir(work)
-    try:
-        raw = Path("data/raw/multiwoz")
-        raw.mkdir(parents=True)
-        (raw / "db").symlink_to(mirror_dir / "db")
-        for name in ("val.json.zip", "test.json.zip", "da_slot_cnt.json", "goal_model_convlab1.json",
-                     "goal_model_convlab2.json"):
-            (raw / name).symlink_to(mirror_dir / name)
-        p = tiny_params()
-        (work / "params.yaml").write_text(yaml.safe_dump(p))
-        preprocess.run(p, raw, Path("data/processed"), Path("metrics/preprocess.json"), progress=False)
-        vocab.run(p, Path("data/processed"), raw, Path("data/vocab"), Path("metrics/preprocess.json"),
-                  Path("metrics/data.json"))
-        goals.run_all(p, raw, Path("data/goals"))
-        for kind in ("vae", "ae"):
-            autoencoder.run(p, kind, Path("data/processed/train.parquet"),
-                            Path("data/processed/val.parquet"), Path(f"models/autoencoder/{kind}.pt"),
-                            Path(f"metrics/autoencoder/{kind}.json"), progress=False)
-        for name, enc in (("gan-vae-full", "vae"), ("gan-ae-full", "ae"),
-                          ("gan-vae-nohotel", "vae"), ("gan-vae-fullfactored", "vae")):
-            reward.run(p, name, Path("data/vocab/train.parquet"), Path("data/vocab/val.parquet"),
-                       Path("data/vocab/actions.json"), Path(f"models/autoencoder/{enc}.pt"),
-                       Path(f"models/reward/{name}"), Path(f"metrics/reward/{name}.json"),
-                       Path(f"plots/reward/{name}.tsv"), progress=False)
-        pretrain.run(p)
-        yield work, p
-    finally:
-        os.chdir(old)
+    layout = Layout(tmp_path_factory.mktemp("pipeline"))
+    raw = layout.raw_dir
+    raw.mkdir(parents=True)
+    (raw / "db").symlink_to(mirror_dir / "db")
+    for name in ("val.json.zip", "test.json.zip", "da_slot_cnt.json", "goal_model_convlab1.json",
+                 "goal_model_convlab2.json"):
+        (raw / name).symlink_to(mirror_dir / name)
+    p = tiny_params()
+    (layout.root / "params.yaml").write_text(yaml.safe_dump(p))
+    preprocess.run(p, raw, layout.processed_dir, layout.preprocess_metrics, progress=False)
+    vocab.run(p, layout.processed_dir, raw, layout.vocab_dir, layout.preprocess_metrics,
+              layout.data_metrics)
+    goals.run_all(p, raw, layout.goals_dir)
+    for kind in ("vae", "ae"):
+        autoencoder.run(p, kind, layout.processed_table("train"), layout.processed_table("val"),
+                        layout.autoencoder(kind), layout.autoencoder_metrics(kind), progress=False)
+    for name, enc in (("gan-vae-full", "vae"), ("gan-ae-full", "ae"),
+                      ("gan-vae-nohotel", "vae"), ("gan-vae-fullfactored", "vae")):
+        reward.run(p, name, layout.vocab_table("train"), layout.vocab_table("val"), layout.vocab,
+                   layout.autoencoder(enc), layout.reward_dir(name), layout.reward_metrics(name),
+                   layout.reward_plot(name), progress=False)
+    pretrain.run(p, layout, layout.pretrain_dir, layout.pretrain_metrics)
+    return layout, p
 
 
-@pytest.mark.mirror
-@pytest.mark.slow
 def test_every_pair_trains_and_evaluates(built) -> None:
     """All pairs' seeds train in one pool of 2 workers (as the stages do, pair by pair), then each
     pair is evaluated and summarised as the evaluate stage does."""
     from dataclasses import replace
 
-    from dpwa_cli.agents.executor import run_jobs
-    from dpwa_cli.agents.runs import evaluate_seed, final_eval_seeds, summarise, train_seed
-    from stages import evaluate, train
+    from dpwa_cli.layout import BASELINES
+    from dpwa_cli.pipeline import evaluate, train
+    from dpwa_cli.pipeline.executor import run_jobs
+    from dpwa_cli.pipeline.runs import evaluate_seed, final_eval_seeds, summarise, train_seed
 
-    work, p = built
-    os.chdir(work)
-    jobs = [job for pair in dvc_pairs() for job in train.jobs_for(p, pair, [0, 1])]
+    layout, p = built
+    assert dvc_pairs() == list(PAIRS)
+    jobs = [job for pair in PAIRS for job in train.jobs_for(p, pair, [0, 1], layout)]
     summaries = run_jobs(train_seed, jobs, workers=2, progress=False)
     assert [s["seed"] for s in summaries] == [j.seed for j in jobs]
     for job in jobs:
         assert (job.out_dir / "best.pt").exists() and (job.out_dir / "curve.tsv").exists()
     evals = run_jobs(evaluate_seed, [replace(j, eval_seeds=final_eval_seeds(8)) for j in jobs],
                      workers=2, progress=False)
-    for i, pair in enumerate(dvc_pairs()):
+    for i, pair in enumerate(PAIRS):
         mean, _ = summarise({"0": evals[2 * i], "1": evals[2 * i + 1]})
         assert 0.0 <= mean["success"] <= 1.0, pair
         assert mean["reward_monitor"] is not None, pair  # Fig. 2's monitor ran
-    result = evaluate.evaluate_pair(p, "dqn-human", progress=False)  # the stage's own path
+    result = evaluate.evaluate_pair(p, "dqn-human", layout, progress=False)  # the stage's path
     assert result["seeds"] == [0, 1] and result["dialogues"] == 8
-    for name in evaluate.BASELINES:
-        assert 0.0 <= evaluate.evaluate_baseline(p, name)["mean"]["success"] <= 1.0
+    for name in BASELINES:
+        assert 0.0 <= evaluate.evaluate_baseline(p, name, layout)["mean"]["success"] <= 1.0
 
 
-@pytest.mark.mirror
 def test_same_seed_same_curve(built) -> None:
     """Two trainings of one seed into fresh directories give identical curves and evaluations."""
-    from dpwa_cli.agents.runs import evaluate_seed, final_eval_seeds, train_seed
-    from stages.train import jobs_for
+    from dpwa_cli.pipeline.runs import evaluate_seed, final_eval_seeds, train_seed
+    from dpwa_cli.pipeline.train import jobs_for
 
-    work, p = built
-    os.chdir(work)
+    layout, p = built
     curves = []
     for out in ("a", "b"):
-        job = jobs_for(p, "wdqn-gan-vae", [3], out_root=work / out, resume=False)[0]
+        job = jobs_for(p, "wdqn-gan-vae", [3], layout, pair_dir=layout.root / out, resume=False)[0]
         train_seed(job)
         curves.append((job.out_dir / "curve.tsv").read_text())
         curves.append(json.dumps(evaluate_seed(job.__class__(**{**job.__dict__,
@@ -123,43 +118,41 @@ def test_same_seed_same_curve(built) -> None:
     assert curves[0] == curves[2] and curves[1] == curves[3]
 
 
-@pytest.mark.mirror
 def test_missing_reward_model_and_corrupt_checkpoint(built) -> None:
-    from stages import evaluate, train
+    from dpwa_cli.pipeline import evaluate, train
 
-    work, p = built
-    os.chdir(work)
-    missing = work / "models/reward/gan-ae-full/model.pt"
+    layout, p = built
+    missing = layout.reward_model("gan-ae-full")
     missing.rename(missing.with_suffix(".bak"))
     try:
         with pytest.raises(DpwaError, match="gan-ae-full/model.pt: reward model not built"):
-            train.jobs_for(p, "dqn-gan-ae", [5])
+            train.jobs_for(p, "dqn-gan-ae", [5], layout)
     finally:
         missing.with_suffix(".bak").rename(missing)
-    assert not (work / "models/policy/dqn-gan-ae/seed5").exists()
-    seed_dir = work / "models/policy/corrupt/seed0"
+    assert not layout.seed_dir("dqn-gan-ae", 5).exists()
+    seed_dir = layout.seed_dir("corrupt", 0)
     seed_dir.mkdir(parents=True)
     (seed_dir / "best.pt").write_bytes(b"definitely not a checkpoint")
-    from dpwa_cli.agents.runs import evaluate_seed, final_eval_seeds
+    from dpwa_cli.pipeline.runs import evaluate_seed, final_eval_seeds
 
-    job = train.jobs_for(p, "dqn-human", [0])[0]
+    job = train.jobs_for(p, "dqn-human", [0], layout)[0]
     bad = job.__class__(**{**job.__dict__, "out_dir": seed_dir, "eval_seeds": final_eval_seeds(2)})
     with pytest.raises(DpwaError, match="best.pt: corrupt or unreadable checkpoint"):
         evaluate_seed(bad)
     with pytest.raises(DpwaError, match="not a valid agent-reward pair"):
-        evaluate.evaluate_pair(p, "dqn-oracle")
+        evaluate.evaluate_pair(p, "dqn-oracle", layout)
 
 
-@pytest.mark.mirror
 def test_stage_cli_errors_are_one_line(built) -> None:
-    work, _ = built
+    layout, _ = built
+    work = layout.root
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     for args, needle in ((["stages.train", "--pair", "dqn-oracle"], "not a valid agent-reward pair"),
                          (["stages.evaluate", "--pair", "ppo-human"], "run `dvc repro train@ppo-human`")):
         if args[2] == "ppo-human":
             import shutil
 
-            shutil.rmtree(work / "models/policy/ppo-human", ignore_errors=True)
+            shutil.rmtree(layout.pair_dir("ppo-human"), ignore_errors=True)
         result = subprocess.run([sys.executable, "-m", *args], cwd=work, env=env,
                                 capture_output=True, text=True)
         assert result.returncode == 1
