@@ -12,8 +12,6 @@ from dpwa_cli.data.convlab import SPLITS, load_split, save_split
 from dpwa_cli.errors import DpwaError
 
 FIXTURE = Path(__file__).parent / "fixtures" / "convlab" / "tiny.json"
-MIRROR = Path(__file__).parents[2] / "shared" / "multiwoz"
-needs_mirror = pytest.mark.skipif(not MIRROR.is_dir(), reason="MultiWOZ mirror not present")
 
 
 def _dialogues() -> dict[str, dict]:
@@ -214,17 +212,15 @@ def test_malformed_slot_value_pairs(tmp_path: Path, pairs: object) -> None:
 
 
 @pytest.mark.mirror
-@needs_mirror
 @pytest.mark.parametrize(("name", "count"), [("val.json.zip", 999), ("test.json.zip", 1000)])
-def test_real_mirror_split_loads(name: str, count: int) -> None:
-    dialogues = load_split(MIRROR / name)
+def test_real_mirror_split_loads(mirror_dir: Path, name: str, count: int) -> None:
+    dialogues = load_split(mirror_dir / name)
     assert len(dialogues) == count
 
 
 @pytest.mark.mirror
-@needs_mirror
-def test_truncated_real_zip(tmp_path: Path) -> None:
-    raw = (MIRROR / "val.json.zip").read_bytes()
+def test_truncated_real_zip(tmp_path: Path, mirror_dir: Path) -> None:
+    raw = (mirror_dir / "val.json.zip").read_bytes()
     path = tmp_path / "val.json.zip"
     path.write_bytes(raw[: len(raw) * 2 // 3])
     assert "corrupt or truncated zip" in _error(path)

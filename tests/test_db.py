@@ -11,8 +11,6 @@ from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.db import Database, booking_ref, parse_time
 from dpwa_cli.multiwoz.ontology import DOMAINS
 
-MIRROR = Path(__file__).parents[2] / "shared/multiwoz"
-
 TABLES: dict[str, object] = {
     "restaurant": [
         {"name": "Pizza Place", "area": "Centre", "food": "italian", "pricerange": "cheap",
@@ -180,10 +178,8 @@ def test_wrong_top_level_type(tmp_path: Path, domain: str, data: object, expecte
 
 
 @pytest.mark.mirror
-def test_real_database() -> None:
-    if not (MIRROR / "db").is_dir():
-        pytest.skip("MultiWOZ mirror not found")
-    db = Database.load(MIRROR / "db")
+def test_real_database(mirror_dir: Path) -> None:
+    db = Database.load(mirror_dir / "db")
     assert db.size("restaurant") == 110 and db.size("hotel") == 33
     assert db.size("attraction") == 79 and db.size("train") == 2828
     both = db.count("train", {"day": "friday", "departure": "cambridge", "destination": "ely"})

@@ -20,8 +20,6 @@ from dpwa_cli.multiwoz.dst import (
 )
 from dpwa_cli.multiwoz.ontology import BELIEF, DONTCARE, NOT_MENTIONED
 
-MIRROR = Path(__file__).parents[2] / "shared/multiwoz"
-
 TABLES = {
     "restaurant": [
         {"name": "the copper kettle", "area": "centre", "food": "british", "pricerange": "cheap"},
@@ -239,14 +237,12 @@ def _canon(v: str) -> str:
 
 
 @pytest.mark.mirror
-def test_val_agreement_with_annotation() -> None:
+def test_val_agreement_with_annotation(mirror_dir: Path) -> None:
     """Replays val user acts; prints slot/joint agreement with ``metadata`` (no assertion)."""
-    if not (MIRROR / "val.json.zip").is_file():
-        pytest.skip("MultiWOZ mirror not found")
-    db = Database.load(MIRROR / "db")
+    db = Database.load(mirror_dir / "db")
     norm = ValueNormalizer.from_database(db)
     dst = RuleDST(norm, db)
-    with zipfile.ZipFile(MIRROR / "val.json.zip") as z:
+    with zipfile.ZipFile(mirror_dir / "val.json.zip") as z:
         dialogues = json.loads(z.read(z.namelist()[0]))
     stats: Counter = Counter()
     for dialogue in dialogues.values():

@@ -29,8 +29,6 @@ from dpwa_cli.errors import DpwaError
 from dpwa_cli.pipeline.fetch import config_from_params
 
 REPO = Path(__file__).parents[1]
-MIRROR = Path(__file__).parents[2] / "shared" / "multiwoz"
-needs_mirror = pytest.mark.skipif(not MIRROR.is_dir(), reason="MultiWOZ mirror not present")
 
 # The fake mirror: path -> content. "loose.json" is left unpinned in the tiny manifest.
 FILES = {
@@ -351,10 +349,9 @@ def test_real_manifest_is_complete_and_pinned() -> None:
 
 
 @pytest.mark.mirror
-@needs_mirror
-def test_real_manifest_matches_mirror_checksums() -> None:
+def test_real_manifest_matches_mirror_checksums(mirror_dir: Path) -> None:
     mirror_sums = dict(
-        reversed(line.split()) for line in (MIRROR / "SHA256SUMS").read_text().splitlines()
+        reversed(line.split()) for line in (mirror_dir / "SHA256SUMS").read_text().splitlines()
     )
     for rel, entry in load_manifest().files.items():
         if entry.sha256 is not None:
@@ -456,11 +453,10 @@ def test_stage_runs_as_module(tmp_path: Path) -> None:
 
 
 @pytest.mark.mirror
-@needs_mirror
-def test_fetch_real_mirror_profile(tmp_path: Path) -> None:
+def test_fetch_real_mirror_profile(tmp_path: Path, mirror_dir: Path) -> None:
     out = tmp_path / "raw" / "multiwoz"
     config = FetchConfig(
-        source="mirror", mirror_dir=MIRROR, files=required_files(splits.MIRROR_SPLITS)
+        source="mirror", mirror_dir=mirror_dir, files=required_files(splits.MIRROR_SPLITS)
     )
     hashes = fetch(out, config, progress=False)
     assert list(hashes) == ["val.json.zip", "test.json.zip", "da_slot_cnt.json", "goal_model_convlab1.json",
@@ -470,14 +466,13 @@ def test_fetch_real_mirror_profile(tmp_path: Path) -> None:
 
 
 @pytest.mark.mirror
-@needs_mirror
-def test_stage_fetches_mirror_profile(tmp_path: Path, monkeypatch) -> None:
+def test_stage_fetches_mirror_profile(tmp_path: Path, monkeypatch, mirror_dir: Path) -> None:
     """The mirror profile, with mirror_dir relative to params.yaml, then via DPWA_MIRROR."""
     monkeypatch.delenv("DPWA_MIRROR", raising=False)
     (tmp_path / "repo").mkdir()
     data = {
         "source": "mirror",
-        "mirror_dir": os.path.relpath(MIRROR, tmp_path / "repo"),
+        "mirror_dir": os.path.relpath(mirror_dir, tmp_path / "repo"),
         "split_map": "mirror",
     }
     params = _params(tmp_path / "repo", data)
@@ -487,9 +482,9 @@ def test_stage_fetches_mirror_profile(tmp_path: Path, monkeypatch) -> None:
                             "goal_model_convlab2.json", *DB_FILES]
     assert [line.split()[1] for line in (out / "SHA256SUMS").read_text().splitlines()] == expected
 
-    monkeypatch.setenv("DPWA_MIRROR", str(MIRROR))
+    monkeypatch.setenv("DPWA_MIRROR", str(mirror_dir))
     params = _params(tmp_path / "repo", {**data, "mirror_dir": "nowhere"})
-    assert config_from_params(params).mirror_dir == MIRROR.resolve()
+    assert config_from_params(params).mirror_dir == mirror_dir.resolve()
     assert len(_stage_fetch(params, out)) == 12
 
 

@@ -15,10 +15,10 @@ import pytest
 from rich.console import Console
 
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.pipeline import report
 from dpwa_cli.report import aggregate, paper, tables
 from dpwa_cli.report.figures import write_figures
 from dpwa_cli.report.tables import ReportContext
-from dpwa_cli.pipeline import report
 
 REPO = Path(__file__).resolve().parents[1]
 CTX = ReportContext(git_rev="abc1234", profile="quick", split_map="mirror")

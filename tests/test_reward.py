@@ -270,7 +270,7 @@ def test_load_pairs(tmp_path):
     assert np.array_equal(load_states(tmp_path / "t.parquet"), bits[:3])
     with pytest.raises(DpwaError, match="not found"):
         load_pairs(tmp_path / "missing.parquet")
-    pq.writewrite_pairs_table(pa.table({"state": [1, 2]}), tmp_path / "bad.parquet")
+    pq.write_table(pa.table({"state": [1, 2]}), tmp_path / "bad.parquet")
     with pytest.raises(DpwaError, match="bad.parquet"):
         load_pairs(tmp_path / "bad.parquet")
 

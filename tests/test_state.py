@@ -21,8 +21,6 @@ from dpwa_cli.multiwoz.state import (
     encode,
 )
 
-MIRROR = Path(__file__).parents[2] / "shared/multiwoz"
-
 # Hand-computed layout (REFERENCE §1.2): see the per-block comments.
 EMPTY_INFO = [
     33, 36,                          # taxi leaveAt, arriveBy not mentioned (book 30-32, active 39)
@@ -199,13 +197,11 @@ def test_encode_into_buffer(dst: RuleDST, db: Database) -> None:
 
 
 @pytest.mark.mirror
-def test_val_encodings_are_sane() -> None:
+def test_val_encodings_are_sane(mirror_dir: Path) -> None:
     """Every system-turn state of val: 392 bits, one bit per DB/booking domain and repeat."""
-    if not (MIRROR / "val.json.zip").is_file():
-        pytest.skip("MultiWOZ mirror not found")
-    db = Database.load(MIRROR / "db")
+    db = Database.load(mirror_dir / "db")
     dst = RuleDST(ValueNormalizer.from_database(db), db)
-    with zipfile.ZipFile(MIRROR / "val.json.zip") as z:
+    with zipfile.ZipFile(mirror_dir / "val.json.zip") as z:
         dialogues = json.loads(z.read(z.namelist()[0]))
     active: Counter = Counter()
     triples = [i for i, name in enumerate(BIT_NAMES) if name.endswith("=not-mentioned")]

@@ -17,8 +17,6 @@ from dpwa_cli.pipeline import goals as goals_stage
 from dpwa_cli.sim.synth import METADATA_LAYOUT, save, synthesise
 from tests.fixtures.tiny_world import GOALS, tiny_db, tiny_split, tiny_vocab
 
-MIRROR = Path(__file__).parents[2] / "shared/multiwoz"
-
 
 def _replay(dialogues: dict, db: Database):
     return replay_split(dialogues, RuleDST(ValueNormalizer.from_database(db), db), db)
@@ -79,13 +77,11 @@ def test_goals_stage_writes_the_model(tmp_path: Path) -> None:
 
 
 @pytest.mark.mirror
-def test_synth_on_the_real_db_replays_exactly(tmp_path: Path) -> None:
-    if not (MIRROR / "val.json.zip").exists():
-        pytest.skip(f"MultiWOZ mirror not found at {MIRROR}")
+def test_synth_on_the_real_db_replays_exactly(tmp_path: Path, mirror_dir: Path) -> None:
     from dpwa_cli.multiwoz.goals import estimate_goal_model
 
-    db = Database.load(MIRROR / "db")
-    model = estimate_goal_model(load_split(MIRROR / "val.json.zip"))
+    db = Database.load(mirror_dir / "db")
+    model = estimate_goal_model(load_split(mirror_dir / "val.json.zip"))
     out = synthesise(40, 0, db, goal_model=model)
     path = tmp_path / "syn.json"
     save(out, path)
