@@ -481,6 +481,7 @@ def _shares(vocab: ActionVocab, dialogues: dict) -> tuple[Counter, set]:
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_mirror_vocab_and_mapping(mirror_dir):
     val, test = _load(mirror_dir, "val"), _load(mirror_dir, "test")
     stats = counts_from_da_slot_cnt(mirror_dir / "da_slot_cnt.json")

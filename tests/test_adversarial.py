@@ -65,6 +65,7 @@ def test_rollouts_follow_the_policy_in_whole_episodes(policy):
 
 
 @pytest.mark.parametrize("kind", ["gail", "airl"])
+@pytest.mark.slow
 def test_pretraining_on_rollouts_separates_held_out_pairs(kind, policy):
     human, val_human = expert_data(300, 1), expert_data(100, 2)
     fake = rollouts(policy, ToyDialogue(), 600, run_seed=10)
@@ -97,6 +98,7 @@ def test_early_stopping_stops_on_a_plateau(policy):
     assert m["steps"] - m["best_step"] == 2 * config.disc_pretrain_eval_every
 
 
+@pytest.mark.slow
 def test_update_gate_skips_steps_of_an_accurate_discriminator(policy):
     human = expert_data(300, 1)
     fake = rollouts(policy, ToyDialogue(), 600, run_seed=10)

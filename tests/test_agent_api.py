@@ -142,6 +142,7 @@ def test_pairs_the_tracker_ignores_are_counted(project: Path) -> None:
     assert agent.unknown == 0 and agent.last_unknown == []
 
 
+@pytest.mark.slow
 def test_no_gymnasium_on_the_agent_path(project: Path, tmp_path: Path) -> None:
     code = (
         "import sys, dpwa_cli.agents as agents\n"

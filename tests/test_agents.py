@@ -89,6 +89,7 @@ LEARN_CASES = {
 
 
 @pytest.mark.parametrize("name", sorted(LEARN_CASES))
+@pytest.mark.slow
 def test_agent_learns_toy_dialogue(name: str, tmp_path: Path, human: HumanData) -> None:
     spec = pair_from_name(name)
     config = LEARN_CASES[name]
@@ -114,6 +115,7 @@ def test_agent_learns_toy_dialogue(name: str, tmp_path: Path, human: HumanData) 
             assert all(0.45 < x < 0.55 for x in shares), shares
 
 
+@pytest.mark.slow
 def test_ppo_improves_a_warm_start(tmp_path: Path, warm_policy: dict) -> None:
     start = evaluate_policy(_greedy(warm_policy), toy_env, eval_goal_seeds(50))
     summary = ppo.train(toy_env, replace(PPO_TOY, critic_warmup_episodes=50), 0, tmp_path,
@@ -143,6 +145,7 @@ def _run(algo: str, out: Path, env_fn=toy_env, seed: int = 3, resume: bool = Fal
 
 
 @pytest.mark.parametrize("algo", ["dqn", "ppo"])
+@pytest.mark.slow
 def test_same_seed_same_curve(algo: str, tmp_path: Path, human: HumanData) -> None:
     a = _run(algo, tmp_path / "a", human=human)
     b = _run(algo, tmp_path / "b", human=human)
@@ -153,6 +156,7 @@ def test_same_seed_same_curve(algo: str, tmp_path: Path, human: HumanData) -> No
 
 
 @pytest.mark.parametrize("algo", ["dqn", "ppo"])
+@pytest.mark.slow
 def test_interrupted_and_resumed_run_equals_uninterrupted(algo: str, tmp_path: Path,
                                                           human: HumanData) -> None:
     full = _run(algo, tmp_path / "full", human=human)
@@ -174,6 +178,7 @@ def test_interrupted_and_resumed_run_equals_uninterrupted(algo: str, tmp_path: P
     assert _run(algo, tmp_path / "cut", human=human, resume=True) == full
 
 
+@pytest.mark.slow
 def test_resume_refuses_other_settings_and_corrupt_files(tmp_path: Path, human: HumanData) -> None:
     _run("dqn", tmp_path, human=human)
     with pytest.raises(DpwaError, match="different settings"):
@@ -253,6 +258,7 @@ def test_human_rewards_and_validation(human: HumanData) -> None:
 # --- adversaries, supervised, evaluation, registry ---------------------------------------------
 
 @pytest.mark.parametrize("kind", ["gail", "airl"])
+@pytest.mark.slow
 def test_discriminator_updates_and_pretraining(kind: str, human: HumanData,
                                                tmp_path: Path) -> None:
     g = torch.Generator().manual_seed(0)

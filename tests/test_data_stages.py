@@ -109,6 +109,7 @@ def _assert_clean_failure(tmp: Path, result: subprocess.CompletedProcess, *needl
     assert not (tmp / "data").exists() or not any((tmp / "data").iterdir())
 
 
+@pytest.mark.slow
 def test_truncated_zip_is_named(tmp_path: Path) -> None:
     raw = make_raw(tmp_path)
     blob = (raw / "val.json.zip").read_bytes()
@@ -116,6 +117,7 @@ def test_truncated_zip_is_named(tmp_path: Path) -> None:
     _assert_clean_failure(tmp_path, _stage(tmp_path, raw), "val.json.zip")
 
 
+@pytest.mark.slow
 def test_corrupt_zip_is_named(tmp_path: Path) -> None:
     raw = make_raw(tmp_path)
     (raw / "test.json.zip").write_bytes(b"not a zip at all")
@@ -123,6 +125,7 @@ def test_corrupt_zip_is_named(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("broken", ["log", "dialog_act", "domain"])
+@pytest.mark.slow
 def test_bad_dialogue_is_named(tmp_path: Path, broken: str) -> None:
     dialogues = json.loads(json.dumps(TINY))
     victim = sorted(dialogues)[1]
@@ -138,6 +141,7 @@ def test_bad_dialogue_is_named(tmp_path: Path, broken: str) -> None:
     _assert_clean_failure(tmp_path, _stage(tmp_path, raw), "train.json.zip", victim)
 
 
+@pytest.mark.slow
 def test_missing_db_file_is_named(tmp_path: Path) -> None:
     raw = make_raw(tmp_path)
     (raw / "db/hotel_db.json").unlink()
@@ -145,6 +149,7 @@ def test_missing_db_file_is_named(tmp_path: Path) -> None:
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_mirror_profile_tables(tmp_path: Path, mirror_dir: Path) -> None:
     """The mirror's val/test files: every state has 392 bits, every non-empty act an index."""
     raw = tmp_path / "raw"

@@ -237,6 +237,7 @@ def _canon(v: str) -> str:
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_val_agreement_with_annotation(mirror_dir: Path) -> None:
     """Replays val user acts; prints slot/joint agreement with ``metadata`` (no assertion)."""
     db = Database.load(mirror_dir / "db")

@@ -16,11 +16,13 @@ def square(x: int) -> int:
     return x * x
 
 
+@pytest.mark.slow
 def test_local_pool_keeps_job_order() -> None:
     assert run_jobs(square, [3, 1, 2, 0], workers=2, progress=False) == [9, 1, 4, 0]
     assert run_jobs(square, [5], workers=1) == [25]
 
 
+@pytest.mark.slow
 def test_job_errors_and_bad_options() -> None:
     with pytest.raises(DpwaError, match="job -1: negative"):
         run_jobs(square, [1, -1], workers=2, progress=False)

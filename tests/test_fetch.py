@@ -97,7 +97,9 @@ def server(mirror: Path) -> Iterator[tuple[str, type[_Handler]]]:
     """An HTTP server on 127.0.0.1 serving the fake mirror; yields (base URL, handler class)."""
     handler = type("Handler", (_Handler,), {"fail_first": 0, "requests": []})
     httpd = ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(handler, directory=str(mirror)))
-    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    # a short poll interval: shutdown() waits up to one interval
+    thread = threading.Thread(target=httpd.serve_forever, kwargs={"poll_interval": 0.01},
+                              daemon=True)
     thread.start()
     try:
         yield f"http://127.0.0.1:{httpd.server_address[1]}", handler
@@ -254,7 +256,11 @@ def test_http_404_names_url_and_is_not_retried(tmp_path: Path, server, manifest:
     assert not (tmp_path / "d").exists()
 
 
-def test_http_503_is_retried(tmp_path: Path, server, manifest: Path) -> None:
+def test_http_503_is_retried(tmp_path: Path, server, manifest: Path, monkeypatch) -> None:
+    import dpwa_cli.data.fetch as fetch_module
+
+    waits: list[float] = []
+    monkeypatch.setattr(fetch_module.time, "sleep", waits.append)  # the backoff, not waited here
     base, handler = server
     handler.fail_first = 1
     config = _url_config(base, ["db/x_db.json"], retries=1)
@@ -262,6 +268,7 @@ def test_http_503_is_retried(tmp_path: Path, server, manifest: Path) -> None:
         "db/x_db.json": _sha(FILES["db/x_db.json"])
     }
     assert handler.requests == ["/db/x_db.json", "/db/x_db.json"]
+    assert waits == [1]  # one backoff of 1 s before the second attempt
 
 
 def test_http_wrong_checksum_leaves_no_output(tmp_path: Path, server, manifest: Path) -> None:
@@ -428,6 +435,7 @@ def test_stage_bad_params(tmp_path: Path, data: dict, key: str) -> None:
     assert str(err.value).startswith(f"{path}: {key}")  # the file, then the key
 
 
+@pytest.mark.slow
 def test_stage_runs_as_module(tmp_path: Path) -> None:
     params = _params(tmp_path, {"source": "mirror", "mirror_dir": "absent"})
     env = {"PATH": "/usr/bin:/bin"}
@@ -453,6 +461,7 @@ def test_stage_runs_as_module(tmp_path: Path) -> None:
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_fetch_real_mirror_profile(tmp_path: Path, mirror_dir: Path) -> None:
     out = tmp_path / "raw" / "multiwoz"
     config = FetchConfig(

@@ -446,6 +446,7 @@ def test_real_paper_world_keeps_some_equal_train_routes(real):
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_goals_stage_writes_three_models(tmp_path: Path, mirror_dir: Path):
     from dpwa_cli.pipeline import goals as stage
 

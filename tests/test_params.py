@@ -213,6 +213,7 @@ def _run_stage(cwd: Path, *args: str) -> subprocess.CompletedProcess:
     (("stages.fetch",), "reward.neg_history", 1.5),
     (("stages.reward", "--name", "gan-vae-nohotel"), "transfer.domains", ["spaceship"]),
 ])
+@pytest.mark.slow
 def test_stage_refuses_bad_params_and_writes_nothing(tmp_path: Path, stage: tuple, key: str,
                                                      value) -> None:
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(with_value(key, value)))

@@ -249,6 +249,7 @@ def test_eval_files_missing_skipped_corrupt_named(tmp_path):
         assert str(bad) in str(err.value)
 
 
+@pytest.mark.slow
 def test_stage_exits_with_one_line_error_on_corrupt_eval(tmp_path):
     write_eval(tmp_path / "metrics", eval_entry("dqn-human"))
     (tmp_path / "metrics" / "eval" / "rule.json").write_text("{")
@@ -266,6 +267,7 @@ def test_stage_exits_with_one_line_error_on_corrupt_eval(tmp_path):
 
 
 # ---------------------------------------------------------------------- figures and stage
+@pytest.mark.slow
 def test_stage_writes_everything(tmp_path):
     metrics_dir, policy_dir = write_inputs(tmp_path)
     out = tmp_path / "reports"

@@ -210,6 +210,7 @@ def _judge(args: list[str], cwd: Path) -> dict:
 
 
 @pytest.mark.peer
+@pytest.mark.slow
 def test_rule_paper_under_the_papers_own_judge(tmp_path):
     if not (PEER / "convlab1" / "crosscheck_cl1.py").is_file():
         pytest.skip(f"external judges not found at {PEER}")
@@ -221,6 +222,7 @@ def test_rule_paper_under_the_papers_own_judge(tmp_path):
 
 
 @pytest.mark.peer
+@pytest.mark.slow
 def test_rule_convlab2_under_convlab2s_judge(tmp_path):
     if not (PEER / "crosscheck_cl2.py").is_file():
         pytest.skip(f"external judges not found at {PEER}")

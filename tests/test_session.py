@@ -196,6 +196,7 @@ def real(mirror_dir: Path) -> SimResources:
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_rule_policy_succeeds_on_the_real_db(real: SimResources) -> None:
     kw = dict(db=real.db, vocab=real.vocab, goals=real.goals, decoder=real.decoder,
               normalizer=real.normalizer)

@@ -197,6 +197,7 @@ def test_encode_into_buffer(dst: RuleDST, db: Database) -> None:
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_val_encodings_are_sane(mirror_dir: Path) -> None:
     """Every system-turn state of val: 392 bits, one bit per DB/booking domain and repeat."""
     db = Database.load(mirror_dir / "db")

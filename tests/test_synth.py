@@ -77,6 +77,7 @@ def test_goals_stage_writes_the_model(tmp_path: Path) -> None:
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_synth_on_the_real_db_replays_exactly(tmp_path: Path, mirror_dir: Path) -> None:
     from dpwa_cli.multiwoz.goals import estimate_goal_model
 

@@ -336,6 +336,7 @@ def _cl2_importable(monkeypatch):
 
 @pytest.mark.peer
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_convlab2_rule_system_succeeds_in_the_convlab2_world(mirror_dir, monkeypatch,
                                                              tmp_path) -> None:
     monkeypatch.chdir(tmp_path)  # ConvLab-2's tracker writes fuzzy_recognition.log here
@@ -377,6 +378,7 @@ def _with_cl2_agent(monkeypatch, tmp_path, factory: str, lockstep, n: int) -> tu
 @pytest.mark.peer
 @pytest.mark.mirror
 @pytest.mark.parametrize("factory", ["rule_agent", "random_agent"])
+@pytest.mark.slow
 def test_convlab2_user_matches_convlab2s_user_act_for_act(mirror_dir, monkeypatch, tmp_path,
                                                           factory) -> None:
     assert _with_cl2_agent(monkeypatch, tmp_path, factory, _lockstep, 40) == (40, [])
@@ -443,6 +445,7 @@ def _evaluator_lockstep(cc, agent, n: int) -> tuple[int, list]:
 @pytest.mark.peer
 @pytest.mark.mirror
 @pytest.mark.parametrize("factory", ["rule_agent", "random_agent"])
+@pytest.mark.slow
 def test_convlab2_rules_score_as_convlab2s_evaluator(mirror_dir, monkeypatch, tmp_path,
                                                      factory) -> None:
     assert _with_cl2_agent(monkeypatch, tmp_path, factory, _evaluator_lockstep, 60) == (60, [])

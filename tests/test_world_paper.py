@@ -410,6 +410,7 @@ def _cl1_importable(monkeypatch):
 
 @pytest.mark.peer
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_paper_rule_system_completes_in_the_paper_world(mirror_dir, monkeypatch) -> None:
     with _cl1_importable(monkeypatch):
         agent = quiet_agent("cl1_rule_agent:rule_agent", PEER_CL1)
@@ -446,6 +447,7 @@ def _lockstep(agent, n: int, db_dir: Path) -> tuple[int, list]:
 @pytest.mark.peer
 @pytest.mark.mirror
 @pytest.mark.parametrize("factory", ["rule_agent", "random_agent"])
+@pytest.mark.slow
 def test_paper_user_matches_the_papers_user_act_for_act(mirror_dir, monkeypatch,
                                                         factory) -> None:
     with kept_random_state(), _cl1_importable(monkeypatch):
