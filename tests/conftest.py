@@ -1,4 +1,5 @@
-"""Shared fixtures: where the MultiWOZ mirror is, and the mirror-marked tests' skip rule."""
+"""Shared fixtures: where the MultiWOZ mirror is (and the mirror-marked tests' skip rule), the
+tiny world's simulator resources (tests/fixtures/tiny_world.py), and one torch thread."""
 
 from __future__ import annotations
 
@@ -28,3 +29,19 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(old)
+
+
+@pytest.fixture(scope="module")
+def res():
+    """The tiny world's simulator resources, goals sampled from its goal model (one per module)."""
+    from tests.fixtures.tiny_world import tiny_resources
+
+    return tiny_resources(goal_model=True)
+
+
+@pytest.fixture(scope="module")
+def fixed_res():
+    """The tiny world's simulator resources, its four goals in turn (one per module)."""
+    from tests.fixtures.tiny_world import tiny_resources
+
+    return tiny_resources()

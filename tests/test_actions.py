@@ -23,6 +23,7 @@ from dpwa_cli.multiwoz.actions import (
 )
 from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.dst import DialogueState, init_belief
+from tests.fixtures.tiny_db import write_db
 
 # ----------------------------------------------------------------------------- delexicalise
 
@@ -343,10 +344,7 @@ DECODE_ENTRIES = [
 
 @pytest.fixture(scope="module")
 def tiny_db(tmp_path_factory) -> Database:
-    root = tmp_path_factory.mktemp("db")
-    for domain, rows in TINY_DB.items():
-        (root / f"{domain}_db.json").write_text(json.dumps(rows))
-    return Database.load(root)
+    return Database.load(write_db(tmp_path_factory.mktemp("db"), TINY_DB))
 
 
 @pytest.fixture(scope="module")

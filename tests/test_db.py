@@ -10,6 +10,7 @@ import pytest
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.db import Database, booking_ref, parse_time
 from dpwa_cli.multiwoz.ontology import DOMAINS
+from tests.fixtures.tiny_db import write_db
 
 TABLES: dict[str, object] = {
     "restaurant": [
@@ -46,16 +47,9 @@ TABLES: dict[str, object] = {
 TABLES_WITHOUT_TAXI = {k: v for k, v in TABLES.items() if k != "taxi"}
 
 
-def write_db(root: Path, tables: dict[str, object] = TABLES) -> Path:
-    root.mkdir(parents=True, exist_ok=True)
-    for domain, data in tables.items():
-        (root / f"{domain}_db.json").write_text(json.dumps(data), encoding="utf-8")
-    return root
-
-
 @pytest.fixture()
 def db(tmp_path: Path) -> Database:
-    return Database.load(write_db(tmp_path / "db"))
+    return Database.load(write_db(tmp_path / "db", TABLES))
 
 
 def test_sizes_and_booking_ref(db: Database) -> None:
@@ -151,14 +145,14 @@ def test_parse_time() -> None:
 
 
 def test_missing_file_named(tmp_path: Path) -> None:
-    root = write_db(tmp_path / "db")
+    root = write_db(tmp_path / "db", TABLES)
     (root / "hotel_db.json").unlink()
     with pytest.raises(DpwaError, match="hotel_db.json: database file is missing"):
         Database.load(root)
 
 
 def test_corrupt_json_named(tmp_path: Path) -> None:
-    root = write_db(tmp_path / "db")
+    root = write_db(tmp_path / "db", TABLES)
     (root / "train_db.json").write_text("[{", encoding="utf-8")
     with pytest.raises(DpwaError, match="train_db.json: not a readable JSON file") as e:
         Database.load(root)
@@ -171,7 +165,7 @@ def test_corrupt_json_named(tmp_path: Path) -> None:
     ("taxi", [], "expected a JSON object"),
 ])
 def test_wrong_top_level_type(tmp_path: Path, domain: str, data: object, expected: str) -> None:
-    root = write_db(tmp_path / "db")
+    root = write_db(tmp_path / "db", TABLES)
     (root / f"{domain}_db.json").write_text(json.dumps(data), encoding="utf-8")
     with pytest.raises(DpwaError, match=f"{domain}_db.json: {expected}"):
         Database.load(root)

@@ -18,12 +18,7 @@ from dpwa_cli.sim import ENV_ID
 from dpwa_cli.sim.env import MultiWozEnv, SimResources
 from dpwa_cli.sim.session import SessionConfig, episode_seeds
 from dpwa_cli.sim.vector import BatchedSessions, VectorMultiWozEnv
-from tests.fixtures.tiny_world import TABLES, TAXI, tiny_resources, tiny_split, tiny_vocab
-
-
-@pytest.fixture(scope="module")
-def res() -> SimResources:
-    return tiny_resources(goal_model=True)
+from tests.fixtures.tiny_world import TABLES, TAXI, tiny_split, tiny_vocab
 
 
 def _policy(obs: np.ndarray, n: int = 150) -> int:

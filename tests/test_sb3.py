@@ -13,7 +13,6 @@ import pytest
 from dpwa_cli.reward.wrappers import LearnedReward
 from dpwa_cli.sim import ENV_ID
 from dpwa_cli.sim.env import SimResources
-from tests.fixtures.tiny_world import tiny_resources
 from tests.fixtures.toy import FakeReward
 
 sb3 = pytest.importorskip("stable_baselines3")
@@ -22,11 +21,6 @@ from stable_baselines3.common.monitor import Monitor  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("one_thread")]
 STEPS = 2000
-
-
-@pytest.fixture(scope="module")
-def res() -> SimResources:
-    return tiny_resources(goal_model=True)
 
 
 def _env(res: SimResources, learned: bool) -> gym.Env:

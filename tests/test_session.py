@@ -30,13 +30,8 @@ from dpwa_cli.sim.session import (
 from tests.fixtures.tiny_world import GOALS, tiny_resources
 
 
-@pytest.fixture(scope="module")
-def res() -> SimResources:
-    return tiny_resources()
-
-
-def _session(res: SimResources, record: bool = True, **kw) -> DialogueSession:
-    return res.session(SessionConfig(record=record, **kw))
+def _session(fixed_res: SimResources, record: bool = True, **kw) -> DialogueSession:
+    return fixed_res.session(SessionConfig(record=record, **kw))
 
 
 # --- tests ------------------------------------------------------------------------------------
@@ -48,8 +43,8 @@ def test_derived_seeds_are_stable_and_distinct() -> None:
     assert episode_seeds(3, 4) == episode_seeds(3, 5)[:4]
 
 
-def test_reset_opening_state_and_goal_index(res: SimResources) -> None:
-    s = _session(res)
+def test_reset_opening_state_and_goal_index(fixed_res: SimResources) -> None:
+    s = _session(fixed_res)
     state = s.reset(5)
     assert s.goal is GOALS[5 % len(GOALS)]
     assert state is s.state and not s.done and s.system_actions == 0
@@ -59,12 +54,12 @@ def test_reset_opening_state_and_goal_index(res: SimResources) -> None:
                                                             "act": s.last_user_act}]
 
 
-def test_same_seed_same_dialogue_and_metrics(res: SimResources) -> None:
+def test_same_seed_same_dialogue_and_metrics(fixed_res: SimResources) -> None:
     def play(seed: int) -> tuple[list, EpisodeMetrics, list]:
-        s = _session(res)
+        s = _session(fixed_res)
         obs = []
         s.reset(seed)
-        act = random_policy(derive_seed(seed, "policy"), len(res.vocab))
+        act = random_policy(derive_seed(seed, "policy"), len(fixed_res.vocab))
         done = False
         while not done:
             obs.append(s.obs.copy())
@@ -78,9 +73,9 @@ def test_same_seed_same_dialogue_and_metrics(res: SimResources) -> None:
         assert all((a == b).all() for a, b in zip(obs1, obs2, strict=True))
 
 
-def test_rule_policy_on_tiny_goals(res: SimResources) -> None:
-    s = _session(res)
-    policy = rule_policy(res.db)
+def test_rule_policy_on_tiny_goals(fixed_res: SimResources) -> None:
+    s = _session(fixed_res)
+    policy = rule_policy(fixed_res.db)
     results = [run_episode(s, seed, policy) for seed in range(len(GOALS))]
     for m in results:
         assert m.turns == 2 * m.system_actions + 1
@@ -90,8 +85,8 @@ def test_rule_policy_on_tiny_goals(res: SimResources) -> None:
     assert first.inform_recall == 1.0
 
 
-def test_turn_cap_ends_the_dialogue(res: SimResources) -> None:
-    s = _session(res, record=False)
+def test_turn_cap_ends_the_dialogue(fixed_res: SimResources) -> None:
+    s = _session(fixed_res, record=False)
     s.reset(0)
     done, steps = False, 0
     while not done:
@@ -104,8 +99,8 @@ def test_turn_cap_ends_the_dialogue(res: SimResources) -> None:
         s.step_act({})
 
 
-def test_shorter_cap_follows_max_turn(res: SimResources) -> None:
-    s = _session(res, record=False, max_turn=10)
+def test_shorter_cap_follows_max_turn(fixed_res: SimResources) -> None:
+    s = _session(fixed_res, record=False, max_turn=10)
     m = run_episode(s, 1, lambda sess: sess.step_act({}))
     assert m.system_actions == 5 and m.capped
 
@@ -122,14 +117,14 @@ BAD_ACTS = [
 ]
 
 
-def test_malformed_acts_count_and_act_as_empty(res: SimResources) -> None:
+def test_malformed_acts_count_and_act_as_empty(fixed_res: SimResources) -> None:
     for bad in BAD_ACTS:
         assert not well_formed(bad)
     assert well_formed({"general-thank": [["none", "none"]], "Police-Inform": [["none", "x"]]})
-    bad_index = [i for i, e in enumerate(res.vocab.entries)
+    bad_index = [i for i, e in enumerate(fixed_res.vocab.entries)
                  if e in (("Hotel-Inform-Stay",), ("Hotel-Frobnicate-Area",))]
     assert len(bad_index) == 2
-    a, b = _session(res), _session(res)
+    a, b = _session(fixed_res), _session(fixed_res)
     a.reset(1)
     b.reset(1)
     for k, bad in enumerate(BAD_ACTS + bad_index):
@@ -147,8 +142,8 @@ def test_malformed_acts_count_and_act_as_empty(res: SimResources) -> None:
     assert "[malformed -> empty]" in format_dialogue(a.log)[1]
 
 
-def test_metrics_need_a_finished_episode(res: SimResources) -> None:
-    s = _session(res)
+def test_metrics_need_a_finished_episode(fixed_res: SimResources) -> None:
+    s = _session(fixed_res)
     with pytest.raises(DpwaError, match="finished"):
         s.metrics()
     s.reset(0)
@@ -156,7 +151,7 @@ def test_metrics_need_a_finished_episode(res: SimResources) -> None:
         s.metrics()
 
 
-def test_goal_model_sessions_are_seeded(res: SimResources) -> None:
+def test_goal_model_sessions_are_seeded(fixed_res: SimResources) -> None:
     gm = tiny_resources(goal_model=True)
     s = gm.session()
     goals = [s.goal_for(seed) for seed in range(6)]
@@ -165,9 +160,9 @@ def test_goal_model_sessions_are_seeded(res: SimResources) -> None:
     assert m.system_actions >= 1
 
 
-def test_simulate_is_deterministic(res: SimResources) -> None:
-    kw = dict(db=res.db, vocab=res.vocab, goals=res.goals, decoder=res.decoder,
-              normalizer=res.normalizer)
+def test_simulate_is_deterministic(fixed_res: SimResources) -> None:
+    kw = dict(db=fixed_res.db, vocab=fixed_res.vocab, goals=fixed_res.goals, decoder=fixed_res.decoder,
+              normalizer=fixed_res.normalizer)
     r1 = simulate("random", 12, 3, **kw)
     assert r1 == simulate("random", 12, 3, **kw)
     assert r1["dialogues"] == 12 and 0 <= r1["success"] <= 1
@@ -179,9 +174,9 @@ def test_simulate_is_deterministic(res: SimResources) -> None:
         simulate("greedy", 1, 0, **kw)
 
 
-def test_format_dialogue_lines(res: SimResources) -> None:
-    s = _session(res)
-    run_episode(s, 0, rule_policy(res.db))
+def test_format_dialogue_lines(fixed_res: SimResources) -> None:
+    s = _session(fixed_res)
+    run_episode(s, 0, rule_policy(fixed_res.db))
     lines = format_dialogue(s.log)
     assert len(lines) == len(s.log) == s.metrics().turns
     assert lines[0].startswith(" 0 user   Restaurant-Inform(")

@@ -36,19 +36,9 @@ from dpwa_cli.sim.session import (
     run_episode,
     well_formed,
 )
-from tests.fixtures.tiny_world import GOALS, TABLES, TAXI, tiny_resources, tiny_vocab
+from tests.fixtures.tiny_world import GOALS, TABLES, TAXI, tiny_vocab
 
 N_ACTIONS = len(tiny_vocab())
-
-
-@pytest.fixture(scope="module")
-def res() -> SimResources:
-    return tiny_resources(goal_model=True)
-
-
-@pytest.fixture(scope="module")
-def fixed() -> SimResources:
-    return tiny_resources()
 
 
 @pytest.fixture(scope="module")
@@ -131,18 +121,18 @@ def test_converse_replays_the_env_episode(res: SimResources) -> None:
         assert len(format_dialogue(log)) == len(log) == 2 * metrics["system_actions"] + 1
 
 
-def test_converse_with_a_given_goal(fixed: SimResources) -> None:
-    agent = RuleAgent(fixed.db, normalizer=fixed.normalizer)
-    log_a, m_a = converse(agent, fixed, GOALS[1], 5)
-    log_b, m_b = converse(agent, fixed.db, GOALS[1], 5)
+def test_converse_with_a_given_goal(fixed_res: SimResources) -> None:
+    agent = RuleAgent(fixed_res.db, normalizer=fixed_res.normalizer)
+    log_a, m_a = converse(agent, fixed_res, GOALS[1], 5)
+    log_b, m_b = converse(agent, fixed_res.db, GOALS[1], 5)
     assert (log_a, m_a) == (log_b, m_b)
     with pytest.raises(DpwaError, match="goal is needed"):
-        converse(agent, fixed.db, None, 0)
+        converse(agent, fixed_res.db, None, 0)
 
 
 # --- loading a trained policy -----------------------------------------------------------------
 
-def test_load_trained_like_policy_and_respond(world: dict[str, Path], fixed: SimResources) -> None:
+def test_load_trained_like_policy_and_respond(world: dict[str, Path], fixed_res: SimResources) -> None:
     agent = load(world["run"], **_write_world(world))
     assert isinstance(agent, SystemAgent) and agents.load is load
     assert agent.meta["algorithm"] == "dqn" and agent.meta["frames"] == 123
@@ -154,9 +144,9 @@ def test_load_trained_like_policy_and_respond(world: dict[str, Path], fixed: Sim
     assert agent.state.belief["restaurant"]["semi"]["food"] == "italian"
     assert agent.obs.sum() > 0 and agent.last_act is act
     # the same greedy choices as a session stepping the same vocabulary index
-    log, metrics = converse(agent, fixed, None, 2)
+    log, metrics = converse(agent, fixed_res, None, 2)
     assert metrics["system_actions"] >= 1
-    s = fixed.session(SessionConfig(record=True))
+    s = fixed_res.session(SessionConfig(record=True))
     s.reset(2)
     for entry in log[1::2]:
         s.step_index(entry["action"])
@@ -168,8 +158,8 @@ def test_load_trained_like_policy_and_respond(world: dict[str, Path], fixed: Sim
     assert direct.meta["checkpoint"] == last.meta["checkpoint"]
 
 
-def test_respond_copies_and_validates_the_user_act(fixed: SimResources) -> None:
-    agent = RuleAgent(fixed.db, normalizer=fixed.normalizer)
+def test_respond_copies_and_validates_the_user_act(fixed_res: SimResources) -> None:
+    agent = RuleAgent(fixed_res.db, normalizer=fixed_res.normalizer)
     user = {"Hotel-Inform": [["Area", "north"]]}
     agent.respond(user)
     user["Hotel-Inform"][0][1] = "south"
@@ -184,13 +174,13 @@ def test_respond_copies_and_validates_the_user_act(fixed: SimResources) -> None:
 # --- the rule agent ---------------------------------------------------------------------------
 
 def test_rule_agent_matches_the_session_rule_policy(world: dict[str, Path],
-                                                    fixed: SimResources) -> None:
+                                                    fixed_res: SimResources) -> None:
     agent = load_rule(world["db"])
-    s = fixed.session()
-    policy = rule_policy(fixed.db)
+    s = fixed_res.session()
+    policy = rule_policy(fixed_res.db)
     results = []
     for seed in range(3 * len(GOALS)):
-        _, metrics = converse(agent, fixed, None, seed)
+        _, metrics = converse(agent, fixed_res, None, seed)
         expected = run_episode(s, seed, policy).as_dict()
         expected["episode_seed"] = seed
         assert metrics == expected
@@ -201,13 +191,13 @@ def test_rule_agent_matches_the_session_rule_policy(world: dict[str, Path],
     assert all(m["malformed"] == 0 for m in results)
 
 
-def test_rule_agent_through_a_vocabulary(world: dict[str, Path], fixed: SimResources) -> None:
+def test_rule_agent_through_a_vocabulary(world: dict[str, Path], fixed_res: SimResources) -> None:
     agent = load_rule(world["db"], vocab_path=world["vocab"])
-    log, metrics = converse(agent, fixed, None, 0)
+    log, metrics = converse(agent, fixed_res, None, 0)
     system = [e for e in log if e["speaker"] == "system"]
     assert system and metrics["malformed"] == 0
     for e in system:
-        assert fixed.vocab.entries[e["action"]] == delexicalise(e["act"])
+        assert fixed_res.vocab.entries[e["action"]] == delexicalise(e["act"])
 
 
 # --- errors -----------------------------------------------------------------------------------
@@ -255,7 +245,7 @@ def test_load_rejects_a_policy_of_another_size(world: dict[str, Path], tmp_path:
         load(narrow, **kw)
 
 
-def test_policy_agent_rejects_an_out_of_range_action(fixed: SimResources) -> None:
-    agent = PolicyAgent(lambda obs: N_ACTIONS, fixed.vocab, fixed.db)
+def test_policy_agent_rejects_an_out_of_range_action(fixed_res: SimResources) -> None:
+    agent = PolicyAgent(lambda obs: N_ACTIONS, fixed_res.vocab, fixed_res.db)
     with pytest.raises(DpwaError, match="expected an index in"):
         agent.respond({"Hotel-Inform": [["Area", "north"]]})

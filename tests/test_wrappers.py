@@ -16,17 +16,11 @@ from dpwa_cli.errors import DpwaError
 from dpwa_cli.reward.wrappers import LearnedReward, RewardMonitor
 from dpwa_cli.sim import ENV_ID
 from dpwa_cli.sim.env import MultiWozEnv, SimResources
-from tests.fixtures.tiny_world import tiny_resources
 from tests.fixtures.toy import FakeReward, fake_d
 
 
 def _policy(obs: np.ndarray, n: int = 150) -> int:
     return zlib.crc32(obs.tobytes()) % n
-
-
-@pytest.fixture(scope="module")
-def res() -> SimResources:
-    return tiny_resources(goal_model=True)
 
 
 def _episode(env: gym.Env, seed: int) -> list[tuple]:
