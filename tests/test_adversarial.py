@@ -87,6 +87,7 @@ def test_pretraining_on_rollouts_separates_held_out_pairs(kind, policy):
     assert sep["auc"] == pytest.approx(m["auc_val"], abs=1e-9)
 
 
+@pytest.mark.slow
 def test_early_stopping_stops_on_a_plateau(policy):
     human, val_human = expert_data(300, 1), expert_data(100, 2)
     fake = rollouts(policy, ToyDialogue(), 600, run_seed=10)

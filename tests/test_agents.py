@@ -291,6 +291,7 @@ def _learnable_pairs(n: int, seed: int):
     return states, actions
 
 
+@pytest.mark.slow
 def test_supervised_learns_and_is_deterministic() -> None:
     (ts, ta), (vs, va) = _learnable_pairs(2000, 0), _learnable_pairs(300, 1)
     config = SupervisedConfig(epochs=6, patience=2, seed=0)
@@ -341,6 +342,7 @@ def test_registry_pairs_and_errors(tmp_path: Path, human: HumanData) -> None:
         train_run("supervised", "tf", 0, PPO_TOY, tmp_path, toy_env, human=human)
 
 
+@pytest.mark.slow
 def test_agents_run_on_the_multiwoz_env(tmp_path: Path) -> None:
     """Smoke: both algorithms against the real env (tiny DB, 150-action vocabulary)."""
     from dpwa_cli.sim.env import MultiWozEnv

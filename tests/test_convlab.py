@@ -213,6 +213,7 @@ def test_malformed_slot_value_pairs(tmp_path: Path, pairs: object) -> None:
 
 @pytest.mark.mirror
 @pytest.mark.parametrize(("name", "count"), [("val.json.zip", 999), ("test.json.zip", 1000)])
+@pytest.mark.slow
 def test_real_mirror_split_loads(mirror_dir: Path, name: str, count: int) -> None:
     dialogues = load_split(mirror_dir / name)
     assert len(dialogues) == count

@@ -234,6 +234,7 @@ def _places_before(model: GoalModel, order: list[str], domain: str) -> list[str]
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_val_model_statistics(val_model):
     val, m, _ = val_model
     assert m.n_dialogues == len(val) == 999
@@ -247,6 +248,7 @@ def test_val_model_statistics(val_model):
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_500_sampled_goals_are_feasible(val_model):
     _, m, db = val_model
     texts = set()

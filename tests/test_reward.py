@@ -125,6 +125,7 @@ def test_roc_auc_with_ranks():
 # --------------------------------------------------------------------------- training
 
 
+@pytest.mark.slow
 def test_learns_state_dependent_actions(tmp_path, encoder):
     metrics = run(tmp_path, encoder, epochs=8, dropout=0.0)
     assert metrics["auc_val"] > 0.8
@@ -135,6 +136,7 @@ def test_learns_state_dependent_actions(tmp_path, encoder):
     assert len(curve) == 1 + 8
 
 
+@pytest.mark.slow
 def test_deterministic_and_leaves_global_rng_alone(tmp_path, encoder):
     state = torch.random.get_rng_state()
     a = run(tmp_path / "a", encoder)
@@ -148,6 +150,7 @@ def _state(path):
     return torch.load(path / "model.pt", weights_only=True)["discriminator"]
 
 
+@pytest.mark.slow
 def test_resume_gives_the_uninterrupted_result(tmp_path, encoder):
     whole = run(tmp_path / "whole", encoder, epochs=3)
     run(tmp_path / "parts", encoder, epochs=1)  # "interrupted" after one epoch

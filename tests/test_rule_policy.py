@@ -226,6 +226,7 @@ def sampled_goals(mirror):
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_rule_policy_succeeds_on_sampled_goals(mirror, sampled_goals):
     db, dst, _ = mirror
     policy = RulePolicy(db)
@@ -234,6 +235,7 @@ def test_rule_policy_succeeds_on_sampled_goals(mirror, sampled_goals):
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_rule_policy_through_the_vocabulary_and_random_policy(mirror, mirror_dir, sampled_goals):
     from dpwa_cli.multiwoz.actions import ActionDecoder, build_vocab, counts_from_da_slot_cnt
 
@@ -257,6 +259,7 @@ def test_rule_policy_through_the_vocabulary_and_random_policy(mirror, mirror_dir
 
 
 @pytest.mark.mirror
+@pytest.mark.slow
 def test_rule_policy_on_human_goals(mirror):
     from dpwa_cli.multiwoz.goals import goals_from_split
 
