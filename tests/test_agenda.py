@@ -11,14 +11,10 @@ from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.goals import Goal
 from dpwa_cli.sim.agenda import AgendaConfig, AgendaUser
+from tests.fixtures.tiny_world import spec as _spec
 
 REQMORE = {"general-reqmore": [["none", "none"]]}
 BYE = {"general-bye": [["none", "none"]]}
-
-
-def _spec(info=None, reqt=None, book=None, fail_info=None, fail_book=None) -> dict:
-    return {"info": info or {}, "reqt": reqt or [], "book": book or {},
-            "fail_info": fail_info or {}, "fail_book": fail_book or {}}
 
 
 @pytest.fixture(scope="module")

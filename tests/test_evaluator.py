@@ -8,6 +8,7 @@ from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.db import Database, booking_ref
 from dpwa_cli.multiwoz.evaluator import Evaluator, HumanReward
 from dpwa_cli.multiwoz.goals import Goal
+from tests.fixtures.tiny_world import spec as _spec
 
 
 @pytest.fixture()
@@ -26,11 +27,6 @@ def db() -> Database:
     ]
     return Database({"hotel": hotel, "restaurant": restaurant, "train": train,
                      "attraction": [], "hospital": [], "police": []}, {})
-
-
-def _spec(info=None, reqt=None, book=None) -> dict:
-    return {"info": info or {}, "reqt": reqt or [], "book": book or {}, "fail_info": {},
-            "fail_book": {}}
 
 
 def hotel_restaurant_goal() -> Goal:
