@@ -37,9 +37,10 @@ from torch import nn
 
 from dpwa_cli.agents.buffers import HumanData
 from dpwa_cli.agents.evaluation import EpisodeStream
-from dpwa_cli.agents.networks import configure_torch, mlp, numpy_forward, numpy_weights, policy_net
+from dpwa_cli.agents.networks import mlp, numpy_forward, numpy_weights, policy_net
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.reward.gan import roc_auc
+from dpwa_cli.seeding import configure_torch
 
 
 @dataclass(frozen=True)

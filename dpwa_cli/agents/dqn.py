@@ -26,25 +26,9 @@ import numpy as np
 import torch
 
 from dpwa_cli.agents.buffers import HumanData, ReplayBuffer
-from dpwa_cli.agents.checkpoint import (
-    RESUME_FORMAT,
-    RunFiles,
-    better,
-    load_resume,
-    save_checkpoint,
-    save_policy,
-)
-from dpwa_cli.agents.evaluation import (
-    EnvFn,
-    EpisodeStream,
-    RewardFn,
-    RunningMeans,
-    eval_goal_seeds,
-    run_episodes,
-    space_dims,
-)
+from dpwa_cli.agents.evaluation import EnvFn, EpisodeStream, RewardFn, RunningMeans, space_dims
+from dpwa_cli.agents.loop import RunRecord
 from dpwa_cli.agents.networks import init_linear_, numpy_forward
-from dpwa_cli.curves import write_curve
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.seeding import configure_torch
 
@@ -271,14 +255,14 @@ def train(env_fn: EnvFn, config: DQNConfig, seed: int, out_dir: Path, *,
     if c.warm_start != "none" and human is None:
         raise DpwaError(f"dqn warm_start={c.warm_start!r}: needs human transitions")
     configure_torch(c.threads)
-    files = RunFiles(out_dir)
     stream = EpisodeStream(env_fn(seed), seed)
-    eval_env, eval_seeds = env_fn(0), eval_goal_seeds(c.eval_episodes)
+    eval_env = env_fn(0)
     state_dim, n_actions = dims = space_dims(stream.env)
     if human is not None:
         human.check_dims(state_dim, n_actions)
-    identity = {"seed": seed, "shaped": reward_fn is not None,
-                "human": human.fingerprint() if c.warm_start != "none" else None}
+    record = RunRecord(out_dir, "dqn", c, {
+        "seed": seed, "shaped": reward_fn is not None,
+        "human": human.fingerprint() if c.warm_start != "none" else None}, eval_env)
 
     # --- seeding: everything random below comes from these two generators -------------------
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x64716E,)))
@@ -291,10 +275,10 @@ def train(env_fn: EnvFn, config: DQNConfig, seed: int, out_dir: Path, *,
                     human.rewards(c.human_turn_reward, c.human_final_reward, reward_fn),
                     human.next_states, human.dones)
     stats = RunningMeans(["train_return", "train_success", "train_bonus", "loss", "expert_share"])
-    frame, ep_return, curve, best, last = 0, 0.0, [], None, None
+    frame, ep_return = 0, 0.0
     unshaped: list[int] = []  # replay slots still waiting for reward_fn
 
-    saved = load_resume(files, c, identity) if resume else None
+    saved = record.resume() if resume else None
     if saved is not None and saved["finished"]:
         return saved["summary"]
     if saved is not None:
@@ -302,7 +286,7 @@ def train(env_fn: EnvFn, config: DQNConfig, seed: int, out_dir: Path, *,
         learner.load_state_dict(saved["learner"])
         replay.load_state_dict(saved["replay"])
         stream.load_state_dict(saved["stream"])
-        frame, ep_return, curve, best = saved["frame"], saved["ep_return"], saved["curve"], saved["best"]
+        frame, ep_return = saved["frame"], saved["ep_return"]
     else:
         stream.reset()
 
@@ -332,25 +316,13 @@ def train(env_fn: EnvFn, config: DQNConfig, seed: int, out_dir: Path, *,
         stats.add("expert_share", got)
 
     def evaluate_and_save(finished: bool) -> None:
-        nonlocal best, last
         flush_rewards()
-        last = {"frames": frame, **run_episodes(lambda obs: act(obs, 0.0), eval_env, eval_seeds)}
-        curve.append({"frames": frame, "episodes": stream.episode - 1,
-                      **{k: v for k, v in last.items() if k not in ("frames", "episodes")},
-                      **stats.means(), "epsilon": epsilon(frame, c), "lr": learning_rate(frame, c)})
-        stats.reset()
-        if better(last, best):
-            best = last
-            save_policy(files.best, learner.online.state_dict(), "dqn", frame, best)
-        write_curve(files.curve, curve)
-        summary = {"seed": seed, "frames": frame, "best": best, "last": last}
-        if finished:
-            save_policy(files.last, learner.online.state_dict(), "dqn", frame, last)
-        save_checkpoint(files.resume, {
-            "format": RESUME_FORMAT, "config": asdict(c), **identity, "finished": finished,
-            "summary": summary, "frame": frame, "ep_return": ep_return, "curve": curve,
-            "best": best, "rng": rng.bit_generator.state, "learner": learner.state_dict(),
-            "replay": replay.state_dict(), "stream": stream.state_dict()})
+        record.evaluate(
+            lambda obs: act(obs, 0.0), learner.online.state_dict(), frame, stream.episode - 1,
+            stats, finished, rng=rng, counters={"ep_return": ep_return},
+            state={"learner": learner.state_dict(), "replay": replay.state_dict(),
+                   "stream": stream.state_dict()},
+            extra={"epsilon": epsilon(frame, c), "lr": learning_rate(frame, c)})
 
     if saved is None:
         evaluate_and_save(finished=False)  # the untrained policy: the curve's first row
@@ -377,4 +349,4 @@ def train(env_fn: EnvFn, config: DQNConfig, seed: int, out_dir: Path, *,
             learner.sync_target()
         if frame % c.eval_every == 0 or frame == c.max_frames:
             evaluate_and_save(finished=frame == c.max_frames)
-    return {"seed": seed, "frames": frame, "best": best, "last": last}
+    return record.summary(frame)

@@ -23,9 +23,9 @@ from dpwa_cli.agents.checkpoint import (
     load_resume,
     save_checkpoint,
     save_policy,
-    write_curve,
 )
 from dpwa_cli.agents.evaluation import PolicyFn, RunningMeans, eval_goal_seeds, run_episodes
+from dpwa_cli.curves import write_curve
 
 
 class RunRecord:

@@ -39,14 +39,9 @@ from dpwa_cli.agents.adversarial import (
 from dpwa_cli.agents.buffers import HumanData
 from dpwa_cli.agents.evaluation import EnvFn, EpisodeStream, RewardFn, RunningMeans, space_dims
 from dpwa_cli.agents.loop import RunRecord
-from dpwa_cli.agents.networks import (
-    configure_torch,
-    mlp,
-    numpy_forward,
-    numpy_weights,
-    policy_net,
-)
+from dpwa_cli.agents.networks import mlp, numpy_forward, numpy_weights, policy_net
 from dpwa_cli.errors import DpwaError
+from dpwa_cli.seeding import configure_torch
 
 REWARDS = ("env", "learned", "gail", "airl")
 
