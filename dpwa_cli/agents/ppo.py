@@ -75,6 +75,8 @@ class PPOConfig:
     teacher_forcing_every: int = 0  # batches between teacher-forcing rounds; 0 = off
     teacher_forcing_steps: int = 1
     teacher_forcing_batch: int = 64
+    # gail/airl: the adversary's settings (adversarial.AdversaryConfig picks them out), and
+    # disc_every / disc_pretrain_frames, which the training loop and the pretrain stage use
     gail_reward: str = "log_d"  # "log_d" or "d" (the reference's)
     disc_hidden: int = 100  # GAIL discriminator hidden units
     airl_hidden: int = 64  # AIRL g and h hidden units
