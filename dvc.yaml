@@ -109,7 +109,8 @@ stages:
         - dpwa_cli/pipeline/autoencoder.py
         - dpwa_cli/reward/autoencoder.py
         - dpwa_cli/reward/data.py
-        - dpwa_cli/reward/seeding.py
+        - dpwa_cli/data/tables.py
+        - dpwa_cli/seeding.py
         - data/processed
       params:
         - base.seed
@@ -136,6 +137,10 @@ stages:
         - dpwa_cli/pipeline/reward.py
         - dpwa_cli/reward
         - dpwa_cli/multiwoz/actions.py
+        - dpwa_cli/data/tables.py
+        - dpwa_cli/seeding.py
+        - dpwa_cli/curves.py
+        - dpwa_cli/checkpoints.py
         - data/vocab
         - models/autoencoder/${item.enc}.pt
       params:
@@ -159,6 +164,12 @@ stages:
       - dpwa_cli/pipeline/train.py
       - dpwa_cli/pipeline/runs.py
       - dpwa_cli/agents
+      - dpwa_cli/reward/model.py
+      - dpwa_cli/reward/wrappers.py
+      - dpwa_cli/data/tables.py
+      - dpwa_cli/seeding.py
+      - dpwa_cli/curves.py
+      - dpwa_cli/checkpoints.py
       - data/vocab
       - data/goals
       - data/raw/multiwoz
@@ -183,6 +194,12 @@ stages:
         - dpwa_cli/pipeline/train.py
         - dpwa_cli/pipeline/runs.py
         - dpwa_cli/agents
+        - dpwa_cli/reward/model.py
+        - dpwa_cli/reward/wrappers.py
+        - dpwa_cli/data/tables.py
+        - dpwa_cli/seeding.py
+        - dpwa_cli/curves.py
+        - dpwa_cli/checkpoints.py
         - dpwa_cli/sim
         - dpwa_cli/multiwoz
         - data/vocab

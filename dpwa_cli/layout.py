@@ -19,8 +19,9 @@ SPLITS = ("train", "val", "test")
 #: factored actions; the transfer study, paper §5.3)
 ENCODERS = ("vae", "ae")
 REWARD_VARIANTS = ("full", "fullfactored", "nohotel")
-#: every reward@ stage's name, gan-<encoder>-<variant>
-REWARD_MODEL_NAMES = tuple(f"gan-{e}-{v}" for e in ENCODERS for v in REWARD_VARIANTS)
+#: the reward models the pipeline builds (its reward@ stages), each gan-<encoder>-<variant>
+REWARD_MODEL_NAMES = ("gan-vae-full", "gan-vae-nohotel", "gan-ae-full", "gan-ae-nohotel",
+                      "gan-vae-fullfactored")
 
 #: a pair's learned reward name -> the reward model (reward@ stage) it reads
 REWARD_MODELS = {

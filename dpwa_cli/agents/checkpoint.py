@@ -33,13 +33,11 @@ from dpwa_cli import checkpoints, torch_files
 from dpwa_cli.agents.networks import greedy_policy
 from dpwa_cli.checkpoints import StaleResume
 from dpwa_cli.checkpoints import load as load_checkpoint
-from dpwa_cli.curves import write_curve
 from dpwa_cli.errors import DpwaError
 
 __all__ = ["DISCRIMINATOR_FORMAT", "POLICY_FORMAT", "RESUME_FORMAT", "RunFiles", "StaleResume",
            "better", "load_checkpoint", "load_discriminator", "load_policy", "load_resume",
-           "resume_fingerprint", "save_checkpoint", "save_discriminator", "save_policy",
-           "write_curve"]
+           "resume_fingerprint", "save_checkpoint", "save_discriminator", "save_policy"]
 
 POLICY_FORMAT = "dpwa-policy-v1"
 RESUME_FORMAT = "dpwa-resume-v1"

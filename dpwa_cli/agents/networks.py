@@ -16,10 +16,9 @@ import torch
 from torch import nn
 
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.seeding import configure_torch, torch_generator
+from dpwa_cli.seeding import torch_generator
 
-__all__ = ["configure_torch", "greedy_policy", "init_linear_", "mlp", "numpy_forward",
-           "numpy_weights", "policy_net"]  # configure_torch: re-exported from dpwa_cli.seeding
+__all__ = ["greedy_policy", "init_linear_", "mlp", "numpy_forward", "numpy_weights", "policy_net"]
 
 
 def init_linear_(weight: torch.Tensor, bias: torch.Tensor, generator: torch.Generator) -> None:

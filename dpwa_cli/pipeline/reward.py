@@ -11,7 +11,7 @@ from pathlib import Path
 
 from dpwa_cli import metrics, params
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.layout import ENCODERS, REWARD_MODEL_NAMES
+from dpwa_cli.layout import ENCODERS
 from dpwa_cli.reward.autoencoder import load_autoencoder
 from dpwa_cli.reward.data import Pairs, load_pairs
 from dpwa_cli.reward.gan import GanConfig, train_reward
@@ -27,7 +27,8 @@ def parse_name(name: str) -> tuple[str, str]:
     """``gan-vae-nohotel`` -> ("vae", "nohotel")."""
     parts = name.split("-")
     if len(parts) != 3 or parts[0] != "gan" or parts[1] not in ENCODERS or parts[2] not in VARIANTS:
-        raise DpwaError(f"--name {name!r}: expected one of {', '.join(REWARD_MODEL_NAMES)}")
+        names = [f"gan-{e}-{v}" for e in ENCODERS for v in VARIANTS]
+        raise DpwaError(f"--name {name!r}: expected one of {', '.join(names)}")
     return parts[1], parts[2]
 
 
