@@ -214,7 +214,7 @@ def autoencoder_from_payload(payload: object, where: str) -> Autoencoder:
 
 
 def save_autoencoder(model: Autoencoder, path: str | Path, metrics: dict | None = None) -> None:
-    """Write ``models/autoencoder/<kind>.pt`` atomically."""
+    """Write an autoencoder stage's model file atomically."""
     payload = autoencoder_payload(model)
     payload["metrics"] = dict(metrics or {})
     torch_files.save(path, payload)

@@ -69,7 +69,7 @@ class RewardModel:
 
     @classmethod
     def load(cls, path: str | Path) -> RewardModel:
-        """Read ``models/reward/<name>/model.pt``; DpwaError if it is missing or corrupt."""
+        """Read a reward stage's model.pt; DpwaError if it is missing or corrupt."""
         from dpwa_cli import torch_files
 
         return cls(torch_files.load(path, "reward model", "run the reward stage"), str(path))
