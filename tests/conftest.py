@@ -1,5 +1,6 @@
 """Shared fixtures: where the MultiWOZ mirror is (and the mirror-marked tests' skip rule), the
-tiny world's simulator resources (tests/fixtures/tiny_world.py), and one torch thread."""
+tiny world (tests/fixtures/tiny_world.py: its DB, a rule DST on it, its simulator resources),
+and one torch thread."""
 
 from __future__ import annotations
 
@@ -45,3 +46,19 @@ def fixed_res():
     from tests.fixtures.tiny_world import tiny_resources
 
     return tiny_resources()
+
+
+@pytest.fixture(scope="module")
+def world_db():
+    """The tiny world's DB (tests/fixtures/tiny_world.py; one per module)."""
+    from tests.fixtures.tiny_world import tiny_db
+
+    return tiny_db()
+
+
+@pytest.fixture(scope="module")
+def world_dst(world_db):
+    """A rule DST on the tiny world's DB, values normalised against it (one per module)."""
+    from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
+
+    return RuleDST(ValueNormalizer.from_database(world_db), world_db)

@@ -23,7 +23,6 @@ from dpwa_cli.multiwoz.actions import (
 )
 from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.multiwoz.dst import DialogueState, init_belief
-from tests.fixtures.tiny_db import write_db
 
 # ----------------------------------------------------------------------------- delexicalise
 
@@ -288,43 +287,6 @@ def test_json_roundtrip_and_validation(tmp_path):
 
 # ----------------------------------------------------------------------------- decoder
 
-TINY_DB = {
-    "restaurant": [
-        {"name": "golden wok", "area": "north", "food": "chinese", "pricerange": "moderate",
-         "address": "191 histon road", "phone": "01223350688", "postcode": "cb43hl"},
-        {"name": "pizza hut", "area": "centre", "food": "italian", "pricerange": "cheap",
-         "address": "regent street", "phone": "01223323737", "postcode": "cb21ab"},
-        {"name": "da vinci", "area": "north", "food": "italian", "pricerange": "cheap",
-         "address": "20 milton road", "phone": "01223351707", "postcode": "cb41jy"},
-    ],
-    "hotel": [
-        {"name": "acorn", "area": "north", "pricerange": "moderate", "stars": "4",
-         "type": "guesthouse", "internet": "yes", "parking": "yes", "address": "154 chesterton",
-         "phone": "01223353888", "postcode": "cb41da", "price": {"single": "50"}},
-        {"name": "gonville", "area": "centre", "pricerange": "expensive", "stars": "3",
-         "type": "hotel", "internet": "yes", "parking": "yes", "address": "gonville place",
-         "phone": "01223366611", "postcode": "cb11ly", "price": {"single": "79"}},
-    ],
-    "attraction": [
-        {"name": "museum one", "area": "centre", "type": "museum", "entrance fee": "free",
-         "address": "a st", "phone": "01223000001", "postcode": "cb11aa", "openhours": "?"},
-    ],
-    "train": [
-        {"trainID": "TR0001", "departure": "cambridge", "destination": "ely", "day": "monday",
-         "leaveAt": "09:00", "arriveBy": "09:20", "duration": "20 minutes", "price": "4.40 pounds"},
-        {"trainID": "TR0002", "departure": "cambridge", "destination": "ely", "day": "monday",
-         "leaveAt": "11:00", "arriveBy": "11:20", "duration": "20 minutes", "price": "4.40 pounds"},
-        {"trainID": "TR0003", "departure": "ely", "destination": "cambridge", "day": "monday",
-         "leaveAt": "10:00", "arriveBy": "10:20", "duration": "20 minutes", "price": "4.40 pounds"},
-    ],
-    "hospital": [{"department": "oncology", "phone": "01223217000", "address": "hills rd",
-                  "postcode": "cb20qq"}],
-    "police": [{"name": "parkside police station", "address": "parkside, cambridge",
-                "phone": "01223358966", "postcode": "cb11jg"}],
-    "taxi": {"taxi_colors": ["black", "white"], "taxi_types": ["toyota", "skoda"],
-             "taxi_phone": ["^[0-9]{10}$"]},
-}
-
 DECODE_ENTRIES = [
     ("Hotel-Request-Area", "Hotel-Request-Price"),                               # 0
     ("Restaurant-Inform-Addr", "Restaurant-Inform-Choice", "Restaurant-Inform-Name"),  # 1
@@ -343,13 +305,9 @@ DECODE_ENTRIES = [
 
 
 @pytest.fixture(scope="module")
-def tiny_db(tmp_path_factory) -> Database:
-    return Database.load(write_db(tmp_path_factory.mktemp("db"), TINY_DB))
-
-
-@pytest.fixture(scope="module")
-def decoder(tiny_db) -> ActionDecoder:
-    return ActionDecoder(ActionVocab(DECODE_ENTRIES, recipe="test"), tiny_db)
+def decoder(world_db) -> ActionDecoder:
+    """The decoder of :data:`DECODE_ENTRIES` on the tiny world's DB (tests/fixtures/tiny_world.py)."""
+    return ActionDecoder(ActionVocab(DECODE_ENTRIES, recipe="test"), world_db)
 
 
 def state_with(cur_domain=None, **semi) -> DialogueState:
@@ -370,30 +328,30 @@ def test_decode_request_and_general(decoder):
 
 
 def test_decode_inform_fills_from_first_match(decoder):
-    s = state_with("restaurant", restaurant__area="north")
+    s = state_with("restaurant", restaurant__area="centre")
     assert decoder.decode(1, s) == {"Restaurant-Inform": [
-        ["Addr", "191 histon road"], ["Choice", "2"], ["Name", "golden wok"]]}
-    s = state_with("restaurant", restaurant__area="north", restaurant__food="italian")
-    assert decoder.decode(1, s)["Restaurant-Inform"][2] == ["Name", "da vinci"]
-    s = state_with("restaurant", restaurant__area="dontcare", restaurant__food="italian")
+        ["Addr", "1 main street"], ["Choice", "2"], ["Name", "pizza place"]]}
+    s = state_with("restaurant", restaurant__area="centre", restaurant__food="chinese")
+    assert decoder.decode(1, s)["Restaurant-Inform"][2] == ["Name", "golden wok"]
+    s = state_with("restaurant", restaurant__area="dontcare", restaurant__pricerange="cheap")
     assert decoder.decode(1, s)["Restaurant-Inform"][1] == ["Choice", "2"]
     # No match: the act carries none.
     s = state_with("restaurant", restaurant__food="thai")
     assert decoder.decode(1, s) == {"Restaurant-Inform": [["none", "none"]]}
-    s = state_with("hotel", hotel__area="centre")
+    s = state_with("hotel", hotel__area="north", hotel__pricerange="expensive")
     assert decoder.decode(9, s) == {"Hotel-Recommend": [
-        ["Name", "gonville"], ["Stars", "3"], ["Type", "hotel"]]}
+        ["Name", "b hotel"], ["Stars", "3"], ["Type", "hotel"]]}
     s = state_with()
     assert decoder.decode(10, s) == {"Attraction-Inform": [["Fee", "free"], ["Open", "none"]]}
     assert decoder.decode(11, s) == {"Police-Inform": [
-        ["Addr", "parkside, cambridge"], ["Phone", "01223358966"]]}
+        ["Addr", "parkside"], ["Phone", "01223000041"]]}
 
 
 def test_decode_booking_ref_is_matching_row(decoder):
-    s = state_with("restaurant", restaurant__food="italian", restaurant__pricerange="cheap")
+    s = state_with("restaurant", restaurant__area="east", restaurant__pricerange="moderate")
     assert decoder.decode(2, s) == {"Booking-Book": [["Ref", "00000001"]],
                                     "general-reqmore": [["none", "none"]]}
-    s = state_with("restaurant", restaurant__food="italian", restaurant__area="north")
+    s = state_with("restaurant", restaurant__food="chinese", restaurant__area="centre")
     assert decoder.decode(2, s)["Booking-Book"] == [["Ref", "00000002"]]
     s = state_with("restaurant", restaurant__food="thai")
     assert decoder.decode(2, s)["Booking-Book"] == [["none", "none"]]
@@ -408,20 +366,20 @@ def test_decode_nooffer_and_select(decoder):
                    restaurant__pricerange="dontcare")
     assert decoder.decode(3, s) == {"Restaurant-NoOffer": [["Food", "thai"], ["Area", "north"]]}
     assert decoder.decode(3, state_with()) == {"Restaurant-NoOffer": [["none", "none"]]}
-    s = state_with("restaurant", restaurant__area="north")
-    assert decoder.decode(4, s) == {"Restaurant-Select": [["Name", "golden wok"],
-                                                          ["Name", "da vinci"]]}
     s = state_with("restaurant", restaurant__area="centre")
+    assert decoder.decode(4, s) == {"Restaurant-Select": [["Name", "pizza place"],
+                                                          ["Name", "golden wok"]]}
+    s = state_with("restaurant", restaurant__area="east")
     assert decoder.decode(4, s) == {"Restaurant-Select": [["none", "none"]]}
 
 
 def test_decode_taxi(decoder):
     # a time is required (as the reference); the route may be unknown to the user
-    assert decoder.decode(5, state_with(taxi__departure="acorn")) == {
+    assert decoder.decode(5, state_with(taxi__departure="a house")) == {
         "Taxi-Inform": [["none", "none"]]}
     assert decoder.decode(5, state_with(taxi__leaveAt="10:00"))["Taxi-Inform"][0][0] == "Car"
-    s = state_with("taxi", taxi__leaveAt="10:00", taxi__departure="acorn",
-                   taxi__destination="pizza hut")
+    s = state_with("taxi", taxi__leaveAt="10:00", taxi__departure="a house",
+                   taxi__destination="pizza place")
     act = decoder.decode(5, s)
     (car_slot, car), (phone_slot, phone) = act["Taxi-Inform"]
     assert (car_slot, phone_slot) == ("Car", "Phone")
@@ -434,14 +392,15 @@ def test_decode_train(decoder):
     # Needs departure, destination and a time.
     s = state_with("train", train__departure="cambridge", train__destination="ely")
     assert decoder.decode(6, s) == {"Train-Inform": [["none", "none"]]}
+    # The first train leaving after the time (TR0001 leaves too early).
     s = state_with("train", train__departure="cambridge", train__destination="ely",
-                   train__leaveAt="10:00", train__day="monday")
+                   train__leaveAt="10:00")
     assert decoder.decode(6, s) == {"Train-Inform": [
-        ["Id", "TR0002"], ["Leave", "11:00"], ["Ticket", "4.40 pounds"]]}
-    # The route is honoured: ely -> cambridge leaves at 10:00 only.
+        ["Id", "TR0003"], ["Leave", "17:45"], ["Ticket", "4 pounds"]]}
+    # The route is honoured: ely -> cambridge leaves at 10:30 only (TR0001 leaves at 09:30).
     s = state_with("train", train__departure="ely", train__destination="cambridge",
                    train__leaveAt="09:30")
-    assert decoder.decode(6, s)["Train-Inform"][0] == ["Id", "TR0003"]
+    assert decoder.decode(6, s)["Train-Inform"][0] == ["Id", "TR0002"]
     # OfferBooked: Ref of the matching row; People (not a DB field) from the booking belief.
     s = state_with("train", train__departure="cambridge", train__destination="ely",
                    train__arriveBy="10:00", train__people="3")
