@@ -11,44 +11,11 @@ from dpwa_cli.multiwoz.actions import ActionVocab, delexicalise, reference_prefi
 from dpwa_cli.multiwoz.db import Database, booking_ref
 from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
 from dpwa_cli.sim.rule_policy import RulePolicy
-from tests.helpers import NONE, db_fixtures
-
-TABLES = {
-    "attraction": [
-        {"name": "museum one", "area": "west", "type": "museum", "entrance fee": "free",
-         "address": "1 west road", "postcode": "cb11aa", "phone": "01223000010"},
-    ],
-    "hospital": [
-        {"department": "cardiology", "phone": "01223000003"},
-        {"department": "neurology", "phone": "01223000004"},
-    ],
-    "hotel": [
-        {"name": "b hotel", "area": "north", "stars": "3", "pricerange": "expensive",
-         "type": "hotel", "phone": "01223000020", "address": "3 north road"},
-        {"name": "example house", "area": "east", "stars": "4", "pricerange": "moderate",
-         "type": "guesthouse", "phone": "01234567890", "address": "2 east road"},
-        {"name": "east lodge", "area": "east", "stars": "4", "pricerange": "cheap",
-         "type": "guesthouse", "phone": "01223000030", "address": "6 east road"},
-    ],
-    "police": [{"name": "Parkside Police Station", "phone": "01223358966",
-                "address": "Parkside, Cambridge", "postcode": "cb11jg"}],
-    "restaurant": [
-        {"name": "pizza place", "area": "centre", "food": "italian", "pricerange": "cheap",
-         "phone": "01223000001", "address": "4 centre street", "postcode": "cb21ab"},
-    ],
-    "train": [
-        {"trainID": "TR0001", "day": "monday", "departure": "cambridge", "destination": "ely",
-         "leaveAt": "05:00", "arriveBy": "05:20", "duration": "20 minutes",
-         "price": "4.40 pounds"},
-        {"trainID": "TR0002", "day": "monday", "departure": "cambridge", "destination": "ely",
-         "leaveAt": "09:30", "arriveBy": "09:50", "duration": "20 minutes",
-         "price": "4.40 pounds"},
-    ],
-}
-db, dst = db_fixtures(TABLES)
+from tests.helpers import NONE
 
 
 def state_after(dst, *user_acts, system_acts=()):
+    """``dst``'s state after the user acts, each but the first after a system act in turn."""
     state = dst.init_state()
     for i, act in enumerate(user_acts):
         if i and i - 1 < len(system_acts):
@@ -57,120 +24,121 @@ def state_after(dst, *user_acts, system_acts=()):
     return state
 
 
-def test_offer_choice_and_name_of_first_match(db, dst):
-    act = RulePolicy(db).act(state_after(dst, {"Hotel-Inform": [["Area", "east"]]}))
-    assert act == {"Hotel-Inform": [["Choice", "2"], ["Name", "example house"]]}
+def test_offer_choice_and_name_of_first_match(world_db, world_dst):
+    act = RulePolicy(world_db).act(state_after(world_dst, {"Hotel-Inform": [["Area", "north"]]}))
+    assert act == {"Hotel-Inform": [["Choice", "2"], ["Name", "a house"]]}
 
 
-def test_request_answered_from_offered_entity(db, dst):
-    state = state_after(dst, {"Hotel-Inform": [["Area", "east"], ["Price", "cheap"]]},
+def test_request_answered_from_offered_entity(world_db, world_dst):
+    state = state_after(world_dst, {"Hotel-Inform": [["Area", "north"], ["Price", "expensive"]]},
                         {"Hotel-Request": [["Phone", "?"], ["Addr", "?"]]})
-    act = RulePolicy(db).act(state)
-    assert act == {"Hotel-Inform": [["Phone", "01223000030"], ["Addr", "6 east road"]]}
+    act = RulePolicy(world_db).act(state)
+    assert act == {"Hotel-Inform": [["Phone", "01223000012"], ["Addr", "5 north road"]]}
 
 
-def test_train_request_uses_db_formats(db, dst):
-    state = state_after(dst, {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"],
-                                               ["Day", "monday"], ["Leave", "09:00"]]},
+def test_train_request_uses_db_formats(world_db, world_dst):
+    # TR0001 (monday) leaves too early: the first match is the third row
+    state = state_after(world_dst, {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"],
+                                                     ["Leave", "10:00"]]},
                         {"Train-Request": [["Ticket", "?"], ["Id", "?"], ["Arrive", "?"]]})
-    assert RulePolicy(db).act(state) == {"Train-Inform": [
-        ["Ticket", "4.40 pounds"], ["Id", "TR0002"], ["Arrive", "09:50"]]}
+    assert RulePolicy(world_db).act(state) == {"Train-Inform": [
+        ["Ticket", "4 pounds"], ["Id", "TR0003"], ["Arrive", "18:05"]]}
 
 
-def test_nooffer_lists_the_constraints(db, dst):
-    state = state_after(dst, {"Hotel-Inform": [["Area", "west"], ["Stars", "4"]]})
-    act = RulePolicy(db).act(state)
+def test_nooffer_lists_the_constraints(world_db, world_dst):
+    state = state_after(world_dst, {"Hotel-Inform": [["Area", "west"], ["Stars", "4"]]})
+    act = RulePolicy(world_db).act(state)
     assert act == {"Hotel-NoOffer": [["Area", "west"], ["Stars", "4"]]}
-    state = state_after(dst, {"Hotel-Inform": [["Area", "west"]]},
+    state = state_after(world_dst, {"Hotel-Inform": [["Area", "west"]]},
                         {"Hotel-Request": [["Phone", "?"]]})
-    assert "Hotel-NoOffer" in RulePolicy(db).act(state)
+    assert "Hotel-NoOffer" in RulePolicy(world_db).act(state)
 
 
-def test_booking_requests_missing_slots_then_books_a_matching_row(db, dst):
-    policy = RulePolicy(db)
-    first = {"Hotel-Inform": [["Area", "east"], ["Price", "moderate"]]}
-    state = state_after(dst, first, {"Hotel-Inform": [["People", "2"]]})
+def test_booking_requests_missing_slots_then_books_a_matching_row(world_db, world_dst):
+    policy = RulePolicy(world_db)
+    first = {"Hotel-Inform": [["Area", "north"], ["Price", "expensive"]]}
+    state = state_after(world_dst, first, {"Hotel-Inform": [["People", "2"]]})
     assert policy.act(state) == {"Booking-Request": [["Day", "?"], ["Stay", "?"]]}
-    state = state_after(dst, first, {"Hotel-Inform": [["People", "2"], ["Day", "monday"],
-                                                      ["Stay", "3"]]})
+    state = state_after(world_dst, first, {"Hotel-Inform": [["People", "2"], ["Day", "monday"],
+                                                            ["Stay", "3"]]})
     act = policy.act(state)
     assert act == {"Booking-Book": [["Ref", booking_ref(1)]]}
     ref = act["Booking-Book"][0][1]
     assert len(ref) == 8 and ref.isdigit()
-    assert db.satisfies("hotel", int(ref), {"area": "east", "pricerange": "moderate"})
+    assert world_db.satisfies("hotel", int(ref), {"area": "north", "pricerange": "expensive"})
 
 
-def test_booking_asks_once_then_books(db, dst):
-    policy = RulePolicy(db)
-    state = state_after(dst, {"Restaurant-Inform": [["Food", "italian"], ["People", "2"]]})
+def test_booking_asks_once_then_books(world_db, world_dst):
+    policy = RulePolicy(world_db)
+    state = state_after(world_dst, {"Restaurant-Inform": [["Food", "italian"], ["People", "2"]]})
     assert "Booking-Request" in policy.act(state)
     assert policy.act(state) == {"Booking-Book": [["Ref", booking_ref(0)]]}
     policy.reset()
     assert "Booking-Request" in policy.act(state)
 
 
-def test_train_booking_is_booking_book(db, dst):
+def test_train_booking_is_booking_book(world_db, world_dst):
     # Booking-Book (not Train-OfferBooked): the one booking act every evaluator credits
-    state = state_after(dst, {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"],
-                                               ["Day", "monday"], ["Arrive", "06:00"]]},
+    state = state_after(world_dst, {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"],
+                                                     ["Day", "friday"], ["Arrive", "19:00"]]},
                         {"Train-Inform": [["People", "3"]]})
-    assert RulePolicy(db).act(state) == {"Booking-Book": [["Ref", booking_ref(0)]]}
+    assert RulePolicy(world_db).act(state) == {"Booking-Book": [["Ref", booking_ref(2)]]}
 
 
-def test_taxi_requests_route_then_informs_car_and_phone(db, dst):
-    policy = RulePolicy(db)
-    state = state_after(dst, {"Taxi-Inform": [["Leave", "10:00"]]})
+def test_taxi_requests_route_then_informs_car_and_phone(world_db, world_dst):
+    policy = RulePolicy(world_db)
+    state = state_after(world_dst, {"Taxi-Inform": [["Leave", "10:00"]]})
     assert policy.act(state) == {"Taxi-Request": [["Depart", "?"], ["Dest", "?"]]}
-    state = state_after(dst, {"Taxi-Inform": [["Leave", "10:00"], ["Depart", "a"],
-                                              ["Dest", "b"]]})
+    state = state_after(world_dst, {"Taxi-Inform": [["Leave", "10:00"], ["Depart", "a"],
+                                                    ["Dest", "b"]]})
     act = policy.act(state)
     assert [s for s, _ in act["Taxi-Inform"]] == ["Car", "Phone"]
-    assert act["Taxi-Inform"][0][1] == "black toyota"
-    state = state_after(dst, {"Taxi-Request": [["Car", "?"], ["Phone", "?"]]})
-    assert [s for s, _ in RulePolicy(db).act(state)["Taxi-Inform"]] == ["Car", "Phone"]
+    assert act["Taxi-Inform"][0][1] == "white skoda"  # the DB's sha256 pick for this trip
+    state = state_after(world_dst, {"Taxi-Request": [["Car", "?"], ["Phone", "?"]]})
+    assert [s for s, _ in RulePolicy(world_db).act(state)["Taxi-Inform"]] == ["Car", "Phone"]
 
 
-def test_hospital_and_police(db, dst):
-    state = state_after(dst, {"Hospital-Inform": [["Department", "neurology"]]},
+def test_hospital_and_police(world_db, world_dst):
+    state = state_after(world_dst, {"Hospital-Inform": [["Department", "neurology"]]},
                         {"Hospital-Request": [["Phone", "?"]]})
-    assert RulePolicy(db).act(state) == {"Hospital-Inform": [["Phone", "01223000004"]]}
-    state = state_after(dst, {"Police-Request": [["Addr", "?"], ["Post", "?"]]})
-    assert RulePolicy(db).act(state) == {"Police-Inform": [["Addr", "Parkside, Cambridge"],
-                                                           ["Post", "cb11jg"]]}
+    assert RulePolicy(world_db).act(state) == {"Hospital-Inform": [["Phone", "01223000032"]]}
+    state = state_after(world_dst, {"Police-Request": [["Addr", "?"], ["Post", "?"]]})
+    assert RulePolicy(world_db).act(state) == {"Police-Inform": [["Addr", "parkside"],
+                                                                 ["Post", "cb11jg"]]}
 
 
-def test_general_answers(db, dst):
-    policy = RulePolicy(db)
-    assert policy.act(state_after(dst, {"general-bye": NONE})) == {"general-bye": NONE}
-    assert policy.act(state_after(dst, {"general-thank": NONE})) == {"general-reqmore": NONE}
-    assert policy.act(state_after(dst, {})) == {"general-reqmore": NONE}
+def test_general_answers(world_db, world_dst):
+    policy = RulePolicy(world_db)
+    assert policy.act(state_after(world_dst, {"general-bye": NONE})) == {"general-bye": NONE}
+    assert policy.act(state_after(world_dst, {"general-thank": NONE})) == {"general-reqmore": NONE}
+    assert policy.act(state_after(world_dst, {})) == {"general-reqmore": NONE}
 
 
-def test_ask_above_requests_a_missing_constraint(db, dst):
-    state = state_after(dst, {"Hotel-Inform": [["Area", "east"]]})
-    policy = RulePolicy(db, ask_above=1)
+def test_ask_above_requests_a_missing_constraint(world_db, world_dst):
+    state = state_after(world_dst, {"Hotel-Inform": [["Area", "north"]]})
+    policy = RulePolicy(world_db, ask_above=1)
     act = policy.act(state)
     assert act["Hotel-Request"] == [["Price", "?"]]
     assert policy.act(state)["Hotel-Request"] == [["Type", "?"]]  # each slot asked once
 
 
-def test_vocab_projection_maps_exactly(db, dst):
+def test_vocab_projection_maps_exactly(world_db, world_dst):
     vocab = ActionVocab(reference_prefix() + [
         ("Hotel-Inform-Addr", "Hotel-Inform-Phone", "general-reqmore-none"),
         ("Booking-Book-Ref", "general-reqmore-none"),
     ])
-    policy = RulePolicy(db, vocab=vocab)
-    state = state_after(dst, {"Hotel-Inform": [["Area", "east"]]},
+    policy = RulePolicy(world_db, vocab=vocab)
+    state = state_after(world_dst, {"Hotel-Inform": [["Area", "north"]]},
                         {"Hotel-Request": [["Phone", "?"], ["Addr", "?"], ["Post", "?"]]})
     act = policy.act(state)
-    assert act == {"Hotel-Inform": [["Phone", "01234567890"], ["Addr", "2 east road"]],
+    assert act == {"Hotel-Inform": [["Phone", "01223000011"], ["Addr", "4 north road"]],
                    "general-reqmore": NONE}
     assert vocab.map_act(act)[1] == "exact"
-    state = state_after(dst, {"Hotel-Inform": [["Area", "east"]]})  # Choice + Name: no entry
+    state = state_after(world_dst, {"Hotel-Inform": [["Area", "north"]]})  # Choice + Name: no entry
     act = policy.act(state)
     assert act == {"Hotel-Inform": [["Choice", "2"]]}
     assert vocab.index(delexicalise(act)) is not None
-    state = state_after(dst, {"Hotel-Inform": [["Area", "west"]]})  # NoOffer: not in the vocab
+    state = state_after(world_dst, {"Hotel-Inform": [["Area", "west"]]})  # NoOffer: not in the vocab
     assert policy.act(state) == {"general-reqmore": NONE}
 
 
