@@ -324,3 +324,41 @@ def test_stages_smoke(tmp_path):
                          tmp_path / "c.tsv", progress=False)
     with pytest.raises(DpwaError, match="reward.action_repr"):
         reward_stage.config_from_params({**p, "reward": {"action_repr": "onehot"}}, "gan-ae-full")
+
+
+@pytest.mark.slow
+def test_transfer_score_part_separates_a_held_out_domain(tmp_path, encoder):
+    """Hotel rows act with actions 0-3, the others with 4-7: a model trained without the hotel
+    rows never saw 0-3 as human, scores the hotel rows' human actions far worse than a model
+    trained on everything, and favours the other domain's actions on their states."""
+    from dpwa_cli.reward.data import Pairs, domain_mask
+    from dpwa_cli.reward.transfer import entry_domain, score_part
+
+    assert entry_domain(("Hotel-Inform-Area", "Hotel-Request-Ref")) == "hotel"
+    assert entry_domain(()) == "none"
+
+    def split_actions(pairs):
+        hotel = domain_mask(pairs.domains, ["hotel"])
+        actions = pairs.states[:, :2].astype(np.int64) @ np.array([1, 2]) + np.where(hotel, 0, 4)
+        return Pairs(pairs.states, actions, pairs.domains), hotel
+
+    train, train_hotel = split_actions(TRAIN)
+    val, val_hotel = split_actions(VAL)
+    without = Pairs(train.states[~train_hotel], train.actions[~train_hotel],
+                    tuple(d for d, h in zip(train.domains, train_hotel, strict=True) if not h))
+    names = ["hotel"] * 4 + ["train"] * 4
+    parts = {}
+    for label, data in (("all", train), ("without", without)):
+        run(tmp_path / label, encoder, train=data, epochs=8, dropout=0.0)
+        model = RewardModel.load(tmp_path / label / "model.pt")
+        args = (model, names, val.states[val_hotel], val.actions[val_hotel])
+        parts[label] = score_part(*args, np.random.default_rng(0), max_states=50)
+        assert score_part(*args, np.random.default_rng(0), max_states=50) == parts[label]
+        assert parts[label]["pairs"] == int(val_hotel.sum())
+        assert sum(parts[label]["favourite_domain_share"].values()) == pytest.approx(1.0)
+        assert parts[label]["human_domain_share"] == {"hotel": 1.0}
+    assert parts["without"]["mean_log_d_human"] < parts["all"]["mean_log_d_human"] - 1.0
+    assert parts["all"]["auc_human_vs_swapped"] > parts["without"]["auc_human_vs_swapped"]
+    assert parts["without"]["favourite_domain_share"].get("train", 0) > 0.5
+    with pytest.raises(DpwaError, match="action domains"):
+        score_part(model, names[:3], VAL.states, VAL.actions, np.random.default_rng(0))
