@@ -306,7 +306,7 @@ DECODE_ENTRIES = [
 
 @pytest.fixture(scope="module")
 def decoder(world_db) -> ActionDecoder:
-    """The decoder of :data:`DECODE_ENTRIES` on the tiny world's DB (tests/fixtures/tiny_world.py)."""
+    """The decoder of :data:`DECODE_ENTRIES` on the tiny world's DB (fixtures/tiny_world.py)."""
     return ActionDecoder(ActionVocab(DECODE_ENTRIES, recipe="test"), world_db)
 
 

@@ -138,7 +138,8 @@ def test_vocab_projection_maps_exactly(world_db, world_dst):
     act = policy.act(state)
     assert act == {"Hotel-Inform": [["Choice", "2"]]}
     assert vocab.index(delexicalise(act)) is not None
-    state = state_after(world_dst, {"Hotel-Inform": [["Area", "west"]]})  # NoOffer: not in the vocab
+    # NoOffer: not in the vocab
+    state = state_after(world_dst, {"Hotel-Inform": [["Area", "west"]]})
     assert policy.act(state) == {"general-reqmore": NONE}
 
 
