@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from dpwa_cli.cli import app
 from dpwa_cli.data.convlab import save_split
 from dpwa_cli.multiwoz.actions import reference_prefix
-from tests.fixtures.tiny_db import write_db
+from tests.fixtures.tiny_world import write_db
 
 REPO = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -274,15 +274,10 @@ def test_adhoc_train_writes_outside_the_pipeline(tmp_path: Path, monkeypatch) ->
     """`dpwa train --seeds 7 --frames 200` in the tiny world of fixtures/tiny_world.py: the run lands in
     runs/adhoc/<pair>/seed7; models/policy and metrics/train are not created."""
     from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
-    from dpwa_cli.multiwoz.ontology import DOMAINS
-    from tests.fixtures.tiny_world import TABLES, TAXI, tiny_split, tiny_vocab
+    from tests.fixtures.tiny_world import tiny_split, tiny_vocab
 
     monkeypatch.chdir(tmp_path)
-    db = tmp_path / "data/raw/multiwoz/db"
-    db.mkdir(parents=True)
-    for domain in DOMAINS:
-        (db / f"{domain}_db.json").write_text(json.dumps(TAXI if domain == "taxi"
-                                                         else TABLES.get(domain, [])))
+    write_db(tmp_path / "data/raw/multiwoz/db")
     (tmp_path / "data/vocab").mkdir(parents=True)
     (tmp_path / "data/vocab/actions.json").write_text(json.dumps(tiny_vocab().to_json()))
     save_goal_model(estimate_goal_model(tiny_split()), tmp_path / "data/goals/corpus.json")

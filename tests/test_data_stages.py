@@ -17,7 +17,7 @@ from dpwa_cli.data.convlab import save_split
 from dpwa_cli.multiwoz.actions import load_vocab, reference_prefix
 from dpwa_cli.multiwoz.state import STATE_DIM
 from dpwa_cli.pipeline import preprocess, vocab
-from tests.fixtures.tiny_db import write_db
+from tests.fixtures.tiny_world import write_db
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = json.loads((REPO / "tests/fixtures/convlab/tiny.json").read_text())

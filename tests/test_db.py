@@ -10,7 +10,7 @@ import pytest
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.db import Database, booking_ref, parse_time
 from dpwa_cli.multiwoz.ontology import DOMAINS
-from tests.fixtures.tiny_db import write_db
+from tests.fixtures.tiny_world import write_db
 
 TABLES: dict[str, object] = {
     "restaurant": [
