@@ -14,26 +14,11 @@ import pytest
 from dpwa_cli.multiwoz.db import Database, booking_ref
 from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
 from dpwa_cli.sim.rule_policy import RulePolicy
-from tests.helpers import NONE, TAXI, db_fixtures, world_tables
+from tests.fixtures.tiny_world import TABLES, TAXI, write_db
+from tests.helpers import NONE
 
 REPO = Path(__file__).resolve().parents[1]
 PEER = REPO.parent / "shared" / "peer"
-TABLES = {
-    "attraction": [{"name": "museum one", "area": "west", "type": "museum",
-                    "phone": "01223000010"}],
-    **world_tables(),
-    "restaurant": [
-        {"name": "pizza place", "area": "centre", "food": "italian", "pricerange": "cheap"},
-        {"name": "pasta house", "area": "centre", "food": "italian", "pricerange": "cheap"},
-    ],
-    "train": [
-        {"trainID": "TR0001", "day": "monday", "departure": "cambridge", "destination": "ely",
-         "leaveAt": "05:00", "arriveBy": "05:20"},
-        {"trainID": "TR0002", "day": "monday", "departure": "cambridge", "destination": "ely",
-         "leaveAt": "09:30", "arriveBy": "09:50"},
-    ],
-}
-db, dst = db_fixtures(TABLES)
 
 
 def play(dst, policy, *user_acts):
@@ -48,94 +33,97 @@ def play(dst, policy, *user_acts):
     return state, out
 
 
-def test_choice_any_commits_to_one_entity(db, dst):
-    _, acts = play(dst, RulePolicy(db), {"Hotel-Inform": [["Area", "east"]]},
+def test_choice_any_commits_to_one_entity(world_db, world_dst):
+    _, acts = play(world_dst, RulePolicy(world_db), {"Hotel-Inform": [["Area", "north"]]},
                    {"Hotel-Inform": [["Choice", "any"]]})
-    assert acts[0] == {"Hotel-Inform": [["Choice", "2"], ["Name", "example house"]]}
-    assert acts[1] == {"Hotel-Inform": [["Name", "example house"]]}
-    _, acts = play(dst, RulePolicy(db),
-                   {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"], ["Day", "monday"]]},
+    assert acts[0] == {"Hotel-Inform": [["Choice", "2"], ["Name", "a house"]]}
+    assert acts[1] == {"Hotel-Inform": [["Name", "a house"]]}
+    _, acts = play(world_dst, RulePolicy(world_db),
+                   {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"]]},
                    {"Train-Inform": [["Choice", "any"]]},
-                   {"Train-Inform": [["Leave", "09:00"]]})
-    assert acts[0] == {"Train-Inform": [["Choice", "2"], ["Id", "TR0001"]]}
+                   {"Train-Inform": [["Leave", "10:00"]]})
+    assert acts[0] == {"Train-Inform": [["Choice", "2"]], "Train-Request": [["Day", "?"]]}
     assert acts[1] == {"Train-Inform": [["Id", "TR0001"]]}
-    assert acts[2] == {"Train-Inform": [["Id", "TR0002"]]}  # the user takes any: no count again
+    assert acts[2] == {"Train-Inform": [["Id", "TR0003"]]}  # the user takes any: no count again
 
 
-def test_a_train_is_not_offered_before_its_day(db, dst):
+def test_a_train_is_not_offered_before_its_day(world_db, world_dst):
     # ConvLab-2's user holds the train day back (like a booking slot) and takes any id offered
-    _, acts = play(dst, RulePolicy(db), {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"]]},
+    _, acts = play(world_dst, RulePolicy(world_db),
+                   {"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"]]},
                    {"Train-Inform": [["Day", "monday"], ["Choice", "any"]]})
     assert acts[0] == {"Train-Inform": [["Choice", "2"]], "Train-Request": [["Day", "?"]]}
     assert acts[1] == {"Train-Inform": [["Id", "TR0001"]]}
-    _, acts = play(dst, RulePolicy(db), {"Train-Inform": [["Depart", "cambridge"]]},
+    _, acts = play(world_dst, RulePolicy(world_db), {"Train-Inform": [["Depart", "cambridge"]]},
                    {"Train-Inform": [["Dest", "ely"]]})
     assert acts[1] == {"Train-Inform": [["Choice", "2"], ["Id", "TR0001"]]}  # asked once
 
 
-def test_an_offer_is_never_repeated_identically(db, dst):
-    same = {"Restaurant-Inform": [["Food", "italian"]]}
-    _, acts = play(dst, RulePolicy(db), same, same, same, same)
+def test_an_offer_is_never_repeated_identically(world_db, world_dst):
+    same = {"Restaurant-Inform": [["Price", "cheap"]]}
+    _, acts = play(world_dst, RulePolicy(world_db), same, same, same, same)
     assert acts[0] == {"Restaurant-Inform": [["Choice", "2"], ["Name", "pizza place"]]}
     assert acts[1] == {"Restaurant-Inform": [["Name", "pizza place"]]}
     assert acts[2] == {"Restaurant-Inform": [["Name", "pizza place"]], "general-reqmore": NONE}
     assert all(a != b for a, b in zip(acts, acts[1:], strict=False))
     # a new set of matches is a new offer, with its number of choices
-    _, acts = play(dst, RulePolicy(db), {"Hotel-Inform": [["Type", "guesthouse"]]},
-                   {"Hotel-Inform": [["Price", "cheap"]]})
-    assert acts[1] == {"Hotel-Inform": [["Choice", "1"], ["Name", "east lodge"]]}
+    _, acts = play(world_dst, RulePolicy(world_db), {"Hotel-Inform": [["Area", "north"]]},
+                   {"Hotel-Inform": [["Price", "expensive"]]})
+    assert acts[1] == {"Hotel-Inform": [["Choice", "1"], ["Name", "b hotel"]]}
 
 
-def test_no_booking_is_offered_after_notbook(db, dst):
-    policy = RulePolicy(db)
-    _, acts = play(dst, policy, {"Restaurant-Inform": [["Food", "italian"]]},
+def test_no_booking_is_offered_after_notbook(world_db, world_dst):
+    policy = RulePolicy(world_db)
+    _, acts = play(world_dst, policy, {"Restaurant-Inform": [["Food", "italian"]]},
                    {"Restaurant-Inform": [["NotBook", "none"]]},
                    {"Restaurant-Inform": [["People", "2"]]},
                    {"Restaurant-Inform": [["Day", "monday"], ["Time", "12:00"]]})
     assert not any(k.startswith("Booking-") or k.endswith(("-OfferBook", "-OfferBooked"))
                    for a in acts for k in a)
     # the same dialogue without the NotBook asks for the booking details
-    _, acts = play(dst, RulePolicy(db), {"Restaurant-Inform": [["Food", "italian"]]},
+    _, acts = play(world_dst, RulePolicy(world_db), {"Restaurant-Inform": [["Food", "italian"]]},
                    {"Restaurant-Inform": [["People", "2"]]})
     assert "Booking-Request" in acts[1]
 
 
 @pytest.mark.parametrize("opening, booking, domain, row", [
-    ({"Hotel-Inform": [["Area", "east"], ["Price", "cheap"]]},
+    ({"Hotel-Inform": [["Area", "north"], ["Price", "expensive"]]},
      {"Hotel-Inform": [["People", "2"], ["Day", "monday"], ["Stay", "2"]]}, "hotel", 1),
     ({"Restaurant-Inform": [["Food", "italian"]]},
      {"Restaurant-Inform": [["People", "2"], ["Day", "monday"], ["Time", "12:00"]]},
      "restaurant", 0),
-    ({"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"], ["Day", "monday"],
+    ({"Train-Inform": [["Depart", "cambridge"], ["Dest", "ely"], ["Day", "friday"],
                        ["Leave", "09:00"]]},
-     {"Train-Inform": [["People", "3"]]}, "train", 1),
+     {"Train-Inform": [["People", "3"]]}, "train", 2),
 ])
-def test_bookings_are_booking_book_with_the_rows_8_digit_ref(db, dst, opening, booking,
-                                                              domain, row):
-    state, acts = play(dst, RulePolicy(db), opening, booking)
+def test_bookings_are_booking_book_with_the_rows_8_digit_ref(world_db, world_dst, opening,
+                                                              booking, domain, row):
+    state, acts = play(world_dst, RulePolicy(world_db), opening, booking)
     assert acts[1] == {"Booking-Book": [["Ref", booking_ref(row)]]}
     ref = acts[1]["Booking-Book"][0][1]
     assert len(ref) == 8 and ref.isdigit()
     assert state.booked == {domain: row}  # the tracker books cur_domain, as the evaluators do
 
 
-def test_hospital_and_police_are_answered_from_the_db(db, dst):
-    _, acts = play(dst, RulePolicy(db), {"Hospital-Inform": NONE + [["Department", "neurology"]]},
+def test_hospital_and_police_are_answered_from_the_db(world_db, world_dst):
+    _, acts = play(world_dst, RulePolicy(world_db),
+                   {"Hospital-Inform": NONE + [["Department", "neurology"]]},
                    {"Hospital-Request": [["Phone", "?"], ["Addr", "?"], ["Post", "?"]]})
     assert acts[0] == {"Hospital-Inform": [["Department", "neurology"]]}
-    assert acts[1] == {"Hospital-Inform": [["Phone", "01223000004"],
+    assert acts[1] == {"Hospital-Inform": [["Phone", "01223000032"],
                                            ["Addr", "hills rd , cambridge"], ["Post", "cb20qq"]]}
-    _, acts = play(dst, RulePolicy(db), {"Hospital-Request": [["Post", "?"]]})
+    _, acts = play(world_dst, RulePolicy(world_db), {"Hospital-Request": [["Post", "?"]]})
     assert acts[0] == {"Hospital-Inform": [["Post", "cb20qq"]]}
-    _, acts = play(dst, RulePolicy(db), {"Police-Inform": NONE},
+    _, acts = play(world_dst, RulePolicy(world_db), {"Police-Inform": NONE},
                    {"Police-Request": [["Addr", "?"], ["Post", "?"], ["Phone", "?"]]})
     assert acts[0] == {"general-reqmore": NONE}
-    assert acts[1] == {"Police-Inform": [["Addr", "Parkside, Cambridge"], ["Post", "cb11jg"],
-                                         ["Phone", "01223358966"]]}
+    assert acts[1] == {"Police-Inform": [["Addr", "parkside"], ["Post", "cb11jg"],
+                                         ["Phone", "01223000041"]]}
 
 
 def test_the_paper_db_offers_trains_on_routes_that_do_not_exist():
-    opening = {"Train-Inform": [["Depart", "ely"], ["Dest", "cambridge"], ["Day", "monday"]]}
+    # no friday train runs ely -> cambridge; the paper's DB offers the cambridge -> ely one
+    opening = {"Train-Inform": [["Depart", "ely"], ["Dest", "cambridge"], ["Day", "friday"]]}
     for honour, expected in ((True, "Train-NoOffer"), (False, "Train-Inform")):
         db = Database(TABLES, TAXI, honour_routes=honour)
         dst = RuleDST(ValueNormalizer.from_database(db), db)
@@ -149,14 +137,12 @@ def test_the_paper_db_offers_trains_on_routes_that_do_not_exist():
 def test_factories_pick_each_worlds_db(tmp_path, monkeypatch):
     from dpwa_cli.agents import peer_agents
 
-    for domain, rows in TABLES.items():
-        (tmp_path / f"{domain}_db.json").write_text(json.dumps(rows))
-    (tmp_path / "taxi_db.json").write_text(json.dumps(TAXI))
+    write_db(tmp_path)
     monkeypatch.setenv("DPWA_DB_DIR", str(tmp_path))
     assert peer_agents.db_dir() == tmp_path
     paper, cl2 = peer_agents.rule_paper(), peer_agents.rule_convlab2()
     assert (paper.db.honour_routes, cl2.db.honour_routes) == (False, True)
-    opening = {"Train-Inform": [["Depart", "ely"], ["Dest", "cambridge"], ["Day", "monday"]]}
+    opening = {"Train-Inform": [["Depart", "ely"], ["Dest", "cambridge"], ["Day", "friday"]]}
     assert "Train-Inform" in paper.respond(opening)
     assert "Train-NoOffer" in cl2.respond(opening)
     monkeypatch.setenv("DPWA_WORLD", "convlab2")
@@ -178,11 +164,7 @@ def test_policy_factory_loads_a_checkpoint_in_the_named_world(tmp_path, monkeypa
     from dpwa_cli.multiwoz.actions import ActionVocab, reference_prefix
     from dpwa_cli.multiwoz.state import STATE_DIM
 
-    dbdir = tmp_path / "db"
-    dbdir.mkdir()
-    for domain, rows in TABLES.items():
-        (dbdir / f"{domain}_db.json").write_text(json.dumps(rows))
-    (dbdir / "taxi_db.json").write_text(json.dumps(TAXI))
+    dbdir = write_db(tmp_path / "db")
     vocab = ActionVocab(reference_prefix() + [("Booking-Book-Ref", "general-reqmore-none")])
     (tmp_path / "actions.json").write_text(json.dumps(vocab.to_json()))
     net = mlp([STATE_DIM, 8, len(vocab)], torch.Generator().manual_seed(0))
