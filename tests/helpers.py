@@ -1,61 +1,19 @@
-"""Helpers shared by several test modules, so that no test module imports another: the
-hand-made DBs' common tables and fixtures, and the lockstep comparisons with the real ConvLab
+"""Helpers shared by several test modules, so that no test module imports another: the empty
+act, a project folder in the tiny world, and the lockstep comparisons with the real ConvLab
 users (tests marked ``peer``)."""
 
 from __future__ import annotations
 
 import contextlib
-import copy
 import random
 import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
-
 from dpwa_cli.multiwoz.db import Database
-from dpwa_cli.multiwoz.dst import RuleDST, ValueNormalizer
 from dpwa_cli.sim.external import load_factory
 
 NONE = [["none", "none"]]
-TAXI = {"taxi_colors": ["black"], "taxi_types": ["toyota"]}
-_WORLD_TABLES: dict[str, list[dict[str, str]]] = {
-    "hospital": [
-        {"department": "cardiology", "phone": "01223000003", "address": "hills rd , cambridge",
-         "postcode": "cb20qq"},
-        {"department": "neurology", "phone": "01223000004", "address": "hills rd , cambridge",
-         "postcode": "cb20qq"},
-    ],
-    "hotel": [
-        {"name": "example house", "area": "east", "stars": "4", "pricerange": "moderate",
-         "type": "guesthouse"},
-        {"name": "east lodge", "area": "east", "stars": "4", "pricerange": "cheap",
-         "type": "guesthouse"},
-    ],
-    "police": [{"name": "Parkside Police Station", "phone": "01223358966",
-                "address": "Parkside, Cambridge", "postcode": "cb11jg"}],
-}
-
-
-def world_tables() -> dict[str, list[dict[str, str]]]:
-    """A fresh copy of the hospital, hotel and police tables of the worlds' hand-made DBs (two
-    departments, two east guesthouses that differ in price, one police station)."""
-    return copy.deepcopy(_WORLD_TABLES)
-
-
-def db_fixtures(tables: dict, taxi: dict = TAXI):
-    """Module-scoped fixtures ``db`` (a Database of ``tables``) and ``dst`` (a RuleDST on it);
-    a module binds them with ``db, dst = db_fixtures(TABLES)``."""
-
-    @pytest.fixture(scope="module", name="db")
-    def db_fixture() -> Database:
-        return Database(tables, taxi)
-
-    @pytest.fixture(scope="module", name="dst")
-    def dst_fixture(db: Database) -> RuleDST:
-        return RuleDST(ValueNormalizer.from_database(db), db)
-
-    return db_fixture, dst_fixture
 
 
 # --- lockstep runs against the real ConvLab code (marker ``peer``) ------------------------------
@@ -172,17 +130,15 @@ def play_in_world(agent, mirror_dir: Path, world: str, goal_model: str, n: int =
 
 def write_project(root: Path, tables: dict[str, list[dict]], vocab) -> Path:
     """A project root as the pipeline leaves it: ``dvc.yaml``, ``data/raw/multiwoz/db`` (the
-    seven DB files from ``tables``, taxi from :data:`TAXI`) and ``data/vocab/actions.json``."""
+    seven DB files from ``tables``, taxi from the tiny world's) and ``data/vocab/actions.json``."""
     import json
 
     from dpwa_cli.multiwoz.ontology import DOMAINS
+    from tests.fixtures.tiny_world import TAXI, write_db
 
     (root / "dvc.yaml").write_text("stages: {}\n")
-    db_dir = root / "data/raw/multiwoz/db"
-    db_dir.mkdir(parents=True)
-    for domain in DOMAINS:
-        data = TAXI if domain == "taxi" else tables.get(domain, [])
-        (db_dir / f"{domain}_db.json").write_text(json.dumps(data))
+    write_db(root / "data/raw/multiwoz/db",
+             {d: TAXI if d == "taxi" else tables.get(d, []) for d in DOMAINS})
     (root / "data/vocab").mkdir(parents=True)
     (root / "data/vocab/actions.json").write_text(json.dumps(vocab.to_json()))
     return root
