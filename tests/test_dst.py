@@ -192,31 +192,28 @@ def test_copy_state_is_independent(dst: RuleDST) -> None:
     assert st.belief["hotel"]["book"]["booked"][0]["row"] == 0
 
 
-@pytest.mark.parametrize("domain, slot, raw, want", [
-    ("restaurant", "area", "Centre", "centre"),
-    ("restaurant", "area", "center", "centre"),
-    ("attraction", "name", "cambridge punter", "the cambridge punter"),
-    ("attraction", "name", "The Cambridge  Punter", "the cambridge punter"),
-    ("restaurant", "name", "copper kettle", "the copper kettle"),
-    ("attraction", "name", "kettle 's yard", "kettle's yard"),
-    ("hotel", "name", "rosas bed and breakfast", "rosa's bed and breakfast"),
-    ("hotel", "name", "a and b guesthouse", "a and b guest house"),     # edit distance
-    ("restaurant", "name", "nandos city center", "nandos city centre"),
-    ("attraction", "type", "swimming pool", "swimmingpool"),
-    ("hotel", "type", "Guesthouse", "guesthouse"),
+def test_normalizer_db_values(norm: ValueNormalizer) -> None:
+    n = norm.normalize
+    assert n("restaurant", "area", "Centre") == "centre"
+    assert n("restaurant", "area", "center") == "centre"
+    assert n("attraction", "name", "cambridge punter") == "the cambridge punter"
+    assert n("attraction", "name", "The Cambridge  Punter") == "the cambridge punter"
+    assert n("restaurant", "name", "copper kettle") == "the copper kettle"
+    assert n("attraction", "name", "kettle 's yard") == "kettle's yard"
+    assert n("hotel", "name", "rosas bed and breakfast") == "rosa's bed and breakfast"
+    assert n("hotel", "name", "a and b guesthouse") == "a and b guest house"     # edit distance
+    assert n("restaurant", "name", "nandos city center") == "nandos city centre"
+    assert n("attraction", "type", "swimming pool") == "swimmingpool"
+    assert n("hotel", "type", "Guesthouse") == "guesthouse"
     # Short values get no fuzzy matching; unknown values stay lower-cased and space-squeezed.
-    ("attraction", "type", "boats", "boats"),
-    ("restaurant", "food", "  Modern   Thai ", "modern thai"),
-    ("hotel", "area", "dont care", "dontcare"),
-    ("hotel", "area", "Don't Care", "dontcare"),
-    ("train", "trainID", "TR7075", "tr7075"),
-    ("hotel", "parking", "free", "yes"),
-    ("hotel", "internet", "Free", "yes"),
-])
-def test_normalizer_db_values(norm: ValueNormalizer, domain, slot, raw, want) -> None:
-    """Values are matched to this module's DB values (MultiWOZ's awkward names and types)."""
-    assert norm.normalize(domain, slot, raw) == want
-    assert norm.normalize(domain, slot, raw) == want  # cached results are identical
+    assert n("attraction", "type", "boats") == "boats"
+    assert n("restaurant", "food", "  Modern   Thai ") == "modern thai"
+    assert n("hotel", "area", "dont care") == "dontcare"
+    assert n("hotel", "area", "Don't Care") == "dontcare"
+    assert n("train", "trainID", "TR7075") == "tr7075"
+    assert n("hotel", "parking", "free") == "yes" and n("hotel", "internet", "Free") == "yes"
+    # Cached results are identical.
+    assert n("restaurant", "area", "center") == "centre"
 
 
 def test_normalizer_times(norm: ValueNormalizer) -> None:
