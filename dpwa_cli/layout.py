@@ -55,7 +55,7 @@ WARM_START = "warm-start"
 class Layout:
     """Where each artifact of the project rooted at ``root`` lives."""
 
-    root: Path = Path(".")
+    root: Path
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "root", Path(self.root))
@@ -202,7 +202,7 @@ def rel(path: Path, root: Path) -> str:
 
 #: a layout rooted at ".": its paths are the project-relative names that messages, docstrings and
 #: ``reports/results.md`` give artifacts (placeholders such as ``<pair>`` in angle brackets)
-NAMED = Layout()
+NAMED = Layout(Path("."))
 
 
 def named(path: Path) -> str:
