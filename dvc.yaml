@@ -156,6 +156,29 @@ stages:
             x: epoch
             y: auc_val
 
+  transfer:                 # why the no-Hotel reward helps or hurts Hotel goals (paper §5.3)
+    cmd: >-
+      python -m stages.transfer --vocab data/vocab/actions.json --table data/vocab/val.parquet
+      --models models/reward/gan-vae-full/model.pt models/reward/gan-vae-fullfactored/model.pt
+      models/reward/gan-vae-nohotel/model.pt --out metrics/transfer.json
+    deps:
+      - stages/transfer.py
+      - dpwa_cli/pipeline/transfer.py
+      - dpwa_cli/reward/transfer.py
+      - dpwa_cli/reward/model.py
+      - dpwa_cli/reward/data.py
+      - dpwa_cli/data/tables.py
+      - dpwa_cli/multiwoz/actions.py
+      - data/vocab
+      - models/reward/gan-vae-full/model.pt
+      - models/reward/gan-vae-fullfactored/model.pt
+      - models/reward/gan-vae-nohotel/model.pt
+    params:
+      - base.seed
+    outs:
+      - metrics/transfer.json:
+          cache: false
+
   pretrain:
     cmd: python -m stages.pretrain --out models/pretrain --metrics metrics/pretrain.json
     deps:
@@ -280,6 +303,7 @@ stages:
       - metrics/reward
       - metrics/data.json
       - metrics/pretrain.json
+      - metrics/transfer.json
       - models/policy           # the learning curves of every train@* stage
     params:
       - base.profile

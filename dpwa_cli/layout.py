@@ -23,6 +23,10 @@ REWARD_VARIANTS = ("full", "fullfactored", "nohotel")
 REWARD_MODEL_NAMES = ("gan-vae-full", "gan-vae-nohotel", "gan-ae-full", "gan-ae-nohotel",
                       "gan-vae-fullfactored")
 
+#: the reward models the transfer stage compares on the held-out domain (paper §5.3): one-hot
+#: and factored actions with every domain seen, and factored actions without the held-out one
+TRANSFER_REWARD_MODELS = ("gan-vae-full", "gan-vae-fullfactored", "gan-vae-nohotel")
+
 #: a pair's learned reward name -> the reward model (reward@ stage) it reads
 REWARD_MODELS = {
     "gan-vae": "gan-vae-full",
@@ -165,6 +169,11 @@ class Layout:
     @property
     def pretrain_metrics(self) -> Path:
         return self.metrics_dir / "pretrain.json"
+
+    @property
+    def transfer_metrics(self) -> Path:
+        """The transfer stage's scores of the reward models on the held-out domain's pairs."""
+        return self.metrics_dir / "transfer.json"
 
     def train_metrics(self, pair: str) -> Path:
         return self.metrics_dir / "train" / f"{pair}.json"

@@ -109,6 +109,7 @@ def test_stage_outputs_are_the_layouts_paths(dvc: dict) -> None:
                              LAYOUT.reward_dir(n["key"]) / "checkpoint.pt",
                              LAYOUT.reward_metrics(n["key"])],
         "pretrain": lambda n: [LAYOUT.pretrain_dir, LAYOUT.pretrain_metrics],
+        "transfer": lambda n: [LAYOUT.transfer_metrics],
         "train": lambda n: [LAYOUT.pair_dir(n["key"]), LAYOUT.train_metrics(n["key"])],
         "evaluate": lambda n: [LAYOUT.eval_metrics(n["key"])],
         "baseline": lambda n: [LAYOUT.eval_metrics(n["item"])],
@@ -173,3 +174,14 @@ def test_no_test_module_imports_another() -> None:
     offenders = [f.name for f in sorted((REPO / "tests").rglob("*.py"))
                  if pattern.search(f.read_text(encoding="utf-8"))]
     assert offenders == []
+
+
+def test_transfer_stage_scores_the_layouts_transfer_models(dvc: dict) -> None:
+    stage = dvc["stages"]["transfer"]
+    tokens = stage["cmd"].split()
+    start = tokens.index("--models") + 1
+    models = tokens[start:start + len(plan.TRANSFER_REWARD_MODELS)]
+    assert models == [_path(LAYOUT.reward_model(n)) for n in plan.TRANSFER_REWARD_MODELS]
+    assert set(models) <= set(_names(stage["deps"]))
+    assert set(plan.TRANSFER_REWARD_MODELS) <= set(plan.REWARD_MODEL_NAMES)
+    assert _path(LAYOUT.transfer_metrics) in _names(dvc["stages"]["report"]["deps"])

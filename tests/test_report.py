@@ -474,3 +474,21 @@ def test_headline_files_are_small_and_per_world() -> None:
                                   "success_paper": 0.5}
     assert files["rule"] == {"success": 1.0, "turns": 9.0}  # an old file without worlds
     assert files["reward-gan-vae-full"] == {"auc": 0.9, "auc_generated": 0.8, "d_human": 0.7}
+
+
+def test_transfer_diagnosis_section_reads_the_transfer_stage():
+    from dpwa_cli.report.diagnosis import TITLE, transfer_diagnosis_section
+
+    assert transfer_diagnosis_section(None) == (
+        f"## {TITLE}\n\n{tables.NOT_RUN}: `metrics/transfer.json` does not exist yet.\n")
+    part = {"pairs": 10, "mean_log_d_human": -5.414, "mean_log_d_swapped": -4.66,
+            "auc_human_vs_swapped": 0.5734, "favourite_domain_share": {"taxi": 0.53, "train": 0.12},
+            "human_domain_share": {"hotel": 0.24}}
+    text = transfer_diagnosis_section({"held_out": "hotel", "table": "val.parquet", "models": {
+        "gan-vae-nohotel": {"held_out": part, "other": {**part, "pairs": 7}}}})
+    rows = [ln for ln in text.splitlines() if ln.startswith("| `gan-vae-nohotel`")]
+    assert rows == [
+        "| `gan-vae-nohotel` | hotel | 10 | -5.41 | -4.66 | 0.573 | taxi 0.53, train 0.12 | hotel 0.24 |",
+        "| `gan-vae-nohotel` | other domains | 7 | -5.41 | -4.66 | 0.573 | taxi 0.53, train 0.12 | "
+        "hotel 0.24 |"]
+    assert "`val.parquet`" in text

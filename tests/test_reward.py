@@ -362,3 +362,28 @@ def test_transfer_score_part_separates_a_held_out_domain(tmp_path, encoder):
     assert parts["without"]["favourite_domain_share"].get("train", 0) > 0.5
     with pytest.raises(DpwaError, match="action domains"):
         score_part(model, names[:3], VAL.states, VAL.actions, np.random.default_rng(0))
+
+    # the transfer stage's function: the same scores per model, from files, written as metrics
+    import json
+
+    from dpwa_cli.multiwoz.actions import ActionVocab
+    from dpwa_cli.pipeline import transfer
+
+    atoms = [f"Hotel-Inform-A{i}" for i in range(4)] + [f"Train-Inform-A{i}" for i in range(4)]
+    (tmp_path / "actions.json").write_text(json.dumps(ActionVocab([[a] for a in atoms]).to_json()))
+    rows = [{"id": f"d{i}", "domains": list(d), "state": st, "action": int(a)}
+            for i, (st, a, d) in enumerate(zip(val.states, val.actions, val.domains, strict=True))]
+    write_pairs_table(tmp_path / "val.parquet", rows)
+    models = {label: tmp_path / label / "model.pt" for label in ("all", "without")}
+    result = transfer.run(tmp_path / "actions.json", tmp_path / "val.parquet", models, "hotel",
+                          0, tmp_path / "transfer.json")
+    assert json.loads((tmp_path / "transfer.json").read_text())["models"].keys() == models.keys()
+    got = result["models"]["without"]["held_out"]
+    assert got["pairs"] == int(val_hotel.sum()) and got["human_domain_share"] == {"hotel": 1.0}
+    assert got["mean_log_d_human"] < result["models"]["all"]["held_out"]["mean_log_d_human"] - 1
+    assert result["models"]["without"]["other"]["pairs"] == int((~val_hotel).sum())
+    write_pairs_table(tmp_path / "no_hotel.parquet", [r for r in rows if "hotel" not in r["domains"]])
+    with pytest.raises(DpwaError, match="with and without hotel"):
+        transfer.run(tmp_path / "actions.json", tmp_path / "no_hotel.parquet", models, "hotel", 0,
+                     tmp_path / "never.json")
+    assert not (tmp_path / "never.json").exists()

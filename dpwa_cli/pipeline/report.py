@@ -41,6 +41,7 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
     reward = aggregate.load_reward_metrics(metrics_dir / "reward")
     data = aggregate.load_json_object(metrics_dir / "data.json")
     pretrain = aggregate.load_json_object(metrics_dir / "pretrain.json")
+    transfer = aggregate.load_json_object(metrics_dir / "transfer.json")
     seed_curves = {pair: aggregate.seed_curves(policy_dir, pair)
                    for pair in aggregate.curve_pairs(policy_dir)}
     curves = {pair: aggregate.aggregate_curves(c, f"{Path(policy_dir) / pair}")
@@ -55,7 +56,7 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
             aggregate.write_curve_tsv(tmp / f"{pair}.tsv", curve)
     write_text(out / "results.md",
                results.results_markdown(evals, reward, data, figs, list(curves), ctx, judges,
-                                        correlations, monitor_model, pretrain))
+                                        correlations, monitor_model, pretrain, transfer))
     summary = results.summary_metrics(evals, reward, data)
     metrics.write(out / "metrics.json", summary)
     with atomic_path(out / "metrics") as tmp:

@@ -6,7 +6,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from dpwa_cli.layout import SEED_DIR_NAME
-from dpwa_cli.report import claims, monitor, tables, worlds
+from dpwa_cli.report import claims, diagnosis, monitor, tables, worlds
 from dpwa_cli.report.aggregate import value
 from dpwa_cli.report.figures import FigureResult
 from dpwa_cli.report.tables import ReportContext
@@ -18,12 +18,13 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
                      judges: Mapping[str, Mapping] | None = None,
                      correlations: Mapping[str, Mapping] | None = None,
                      monitor_model: str = "gan-vae-full",
-                     pretrain: Mapping[str, Any] | None = None) -> str:
+                     pretrain: Mapping[str, Any] | None = None,
+                     transfer: Mapping[str, Any] | None = None) -> str:
     """The whole report. Our columns hold only pipeline outputs; "paper" columns quote the paper.
 
     ``judges``: ``reports/judges.json`` (optional); ``correlations``: the reward monitor's
     correlation with success per pair (:func:`monitor.monitor_correlations`); ``pretrain``:
-    ``metrics/pretrain.json``."""
+    the pretrain stage's metrics; ``transfer``: the transfer stage's."""
     head = [
         "# Results",
         "",
@@ -38,6 +39,7 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
     ]
     sections = [tables.table1(evals, ctx), tables.ppo_table(evals, ctx),
                 tables.baselines_table(evals, ctx), tables.transfer_table(evals, ctx),
+                diagnosis.transfer_diagnosis_section(transfer),
                 tables.other_table(evals, ctx), worlds.worlds_table(evals, judges or {}),
                 claims.claims_section(evals, tables.NAMES), tables.reward_table(reward, ctx),
                 monitor.monitor_section(correlations or {}, monitor_model),

@@ -5,8 +5,8 @@ actions. :func:`score_part` says how it does on a set of human pairs:
 - log D of the human action and of a random other action, and the AUC between the two;
 - which domain its favourite action belongs to (argmax of D over the whole vocabulary).
 
-``benchmarks/transfer_diagnosis.py`` compares the no-Hotel model with the all-domain ones this
-way.
+The transfer stage (:mod:`dpwa_cli.pipeline.transfer`) compares the no-Hotel model with the
+all-domain ones this way.
 """
 
 from __future__ import annotations
