@@ -6,8 +6,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import torch
-
 from dpwa_cli.layout import Layout
 
 
@@ -26,6 +24,9 @@ def add_threads(p: argparse.ArgumentParser) -> None:
 
 
 def set_threads(n: int) -> None:
+    """torch's CPU threads; imported here so the stages without torch start without it."""
+    import torch
+
     torch.set_num_threads(max(1, n))
 
 
