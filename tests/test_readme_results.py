@@ -1,0 +1,58 @@
+"""The README's headline results table quotes the committed report: each row's success rates
+are those of ``reports/metrics/<pair>.json`` (the report stage's per-pair summaries), and its
+paper column is the paper's number as ``dpwa_cli/report/paper.py`` holds it. A re-run that
+changes the report without the README (or the other way round) fails here."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from dpwa_cli.report.paper import PPO_TEXT, TABLE1
+
+REPO = Path(__file__).resolve().parents[1]
+README = REPO / "README.md"
+METRICS = REPO / "reports" / "metrics"
+START, END = "<!-- headline:start -->", "<!-- headline:end -->"
+
+
+def headline_rows(text: str) -> list[list[str]]:
+    """The cells of the table between the headline markers (header and rule rows dropped)."""
+    if START not in text or END not in text:
+        raise AssertionError(f"README.md: no {START} … {END} block")
+    block = text[text.index(START) + len(START):text.index(END)]
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in block.splitlines() if line.strip().startswith("|")]
+    return [r for r in rows[2:] if r]
+
+
+ROWS = headline_rows(README.read_text())
+
+
+def _pair(cell: str) -> str:
+    m = re.fullmatch(r"`([a-z0-9-]+)`", cell)
+    assert m, f"pair cell {cell!r} is not a backticked pair name"
+    return m.group(1)
+
+
+def test_headline_table_has_the_main_pairs():
+    pairs = {_pair(r[1]) for r in ROWS}
+    assert {"dqn-human", "dqn-gan-vae", "wdqn-gan-ae", "ppo-human", "gail-adv"} <= pairs
+
+
+@pytest.mark.parametrize("row", ROWS, ids=[r[1].strip("`") for r in ROWS])
+def test_headline_row_quotes_the_committed_report(row):
+    agent, pair_cell, home, convlab2, paper = row
+    pair = _pair(pair_cell)
+    metrics = json.loads((METRICS / f"{pair}.json").read_text())
+    assert home == f"{metrics['success']:.3f}", f"{pair}: README {home}, report {metrics['success']}"
+    assert convlab2 == f"{metrics['success_convlab2']:.3f}", pair
+    if pair in TABLE1:
+        assert paper == f"{TABLE1[pair][0]:.3f}", pair
+    elif pair in PPO_TEXT:
+        assert paper == PPO_TEXT[pair], pair
+    else:
+        assert paper == "—", pair
