@@ -106,6 +106,7 @@ dqn:                        # DQN / WDQN / WDQN-keep (ConvLab rule_dqn settings)
   human_final_reward: 80.0
 
 ppo:                        # PPO (ConvLab rule_ppo settings); gail/airl/supervised override below
+  frames: null              # frames per seed for the whole PPO family (null: train.frames)
   hidden: 100
   actor_lr: 1.0e-4
   critic_lr: 1.0e-3

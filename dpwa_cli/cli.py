@@ -391,7 +391,7 @@ def train(
     agent: AgentOpt,
     reward: RewardOpt,
     seeds: SeedsOpt = None,
-    frames: Annotated[int | None, typer.Option(help="Frames per seed (default: train.frames).")] = None,
+    frames: Annotated[int | None, typer.Option(help="Frames per seed (default: train.frames, or ppo.frames for the PPO family).")] = None,
     workers: Annotated[int | None, typer.Option(
         help="Parallel seeds of an ad-hoc run (pipeline runs use execution.workers).")] = None,
     out: Annotated[Path, typer.Option(help="Root of ad-hoc runs.")] = ADHOC_ROOT,
@@ -420,8 +420,10 @@ def train(
         from dpwa_cli.pipeline import train as stage
 
         p = params_io.load(params)
-        if frames is not None:
+        if frames is not None:  # this run's budget, whichever family: ppo.frames too
             params_io.set_dotted(p, "train.frames", frames)
+            if params_io.get(p, "ppo.frames", default=None) is not None:
+                params_io.set_dotted(p, "ppo.frames", frames)
         seed_list = _seed_list(p, seeds) if seeds is not None else stage.seeds_from(p)
         summary = stage.train_pair(p, pair, LAYOUT, seeds=seed_list, workers=workers,
                                    pair_dir=out / pair, executor="local")

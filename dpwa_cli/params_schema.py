@@ -237,7 +237,9 @@ _PPO = {"hidden": POS, "actor_lr": RATE, "critic_lr": RATE, "lr_decay_step": POS
         "disc_pretrain_frames": POS, "disc_pretrain_eval_every": POS, "disc_pretrain_patience": POS,
         "disc_target_auc": Num(0.5, 1), "disc_gate_accuracy": Num(0.5, 1),
         "adv_reward_clip": Num(0), "threads": POS}
-SCHEMA.update({"ppo": _PPO, "gail": _PPO, "airl": _PPO, "supervised": _PPO})
+# ppo.frames: the PPO family's frames per seed (null: train.frames); only the ppo group has it
+SCHEMA.update({"ppo": {**_PPO, "frames": Int(1, nullable=True)}, "gail": _PPO, "airl": _PPO,
+               "supervised": _PPO})
 
 #: keys a user might expect to set that the pipeline sets itself, with where to set them instead
 SET_ELSEWHERE = {

@@ -157,8 +157,10 @@ def test_schema_groups_match_the_config_dataclasses() -> None:
     from dpwa_cli.reward.gan import GanConfig
 
     assert _schema_fields("dqn") == _config_fields(DQNConfig, "dqn")
-    for group in ("ppo", "gail", "airl", "supervised"):
+    for group in ("gail", "airl", "supervised"):
         assert _schema_fields(group) == _config_fields(PPOConfig, group)
+    # ppo.frames is the PPO family's budget: it becomes max_frames, not a config field
+    assert _schema_fields("ppo") == _config_fields(PPOConfig, "ppo") | {"frames"}
     assert _schema_fields("reward") == _config_fields(GanConfig, "reward")
     assert _schema_fields("autoencoder") == _config_fields(AutoencoderConfig, "autoencoder")
     assert set(SCHEMA["pretrain"]["policy"]) == _config_fields(SupervisedConfig, "pretrain.policy")

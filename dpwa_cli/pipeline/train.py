@@ -32,7 +32,11 @@ def build_config(cls, values: dict, group: str):
 
 
 def config_for(p: dict, spec: registry.PairSpec) -> DQNConfig | PPOConfig:
-    """The algorithm's params group, with the `train` budget (frames, evaluation) applied."""
+    """The algorithm's params group, with the `train` budget (frames, evaluation) applied.
+
+    The PPO family may have a budget of its own, ``ppo.frames`` (null: ``train.frames``): its
+    curves and the DQN family's flatten at different frame counts, and only the PPO-family
+    pairs depend on the ``ppo`` group, so changing it re-runs no DQN pair."""
     budget = {"max_frames": params.get(p, "train.frames", kind=int),
               "eval_every": params.get(p, "train.eval_every", kind=int),
               "eval_episodes": params.get(p, "train.eval_episodes", kind=int)}
@@ -40,6 +44,8 @@ def config_for(p: dict, spec: registry.PairSpec) -> DQNConfig | PPOConfig:
         config = build_config(DQNConfig, dict(params.get(p, "dqn", kind=dict)), "dqn")
     else:
         values = dict(params.get(p, "ppo", kind=dict))
+        if (family_frames := values.pop("frames", None)) is not None:
+            budget["max_frames"] = int(family_frames)
         group = PPO_GROUPS[spec.agent]
         if group:
             values.update(params.get(p, group, default={}, kind=dict))

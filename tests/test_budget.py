@@ -1,0 +1,70 @@
+"""The PPO family's own frame budget, ``ppo.frames``: it reaches every PPO-family pair (PPO, GAIL,
+AIRL, supervised) and no DQN pair, null falls back to ``train.frames``, and the schema keeps it
+to the ``ppo`` group."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from dpwa_cli import params
+from dpwa_cli.agents import registry
+from dpwa_cli.errors import DpwaError
+from dpwa_cli.params_schema import validate
+from dpwa_cli.pipeline.train import config_for
+
+REPO = Path(__file__).resolve().parents[1]
+PPO_FAMILY = ("ppo-human", "ppo-gan-vae", "gail-adv", "airl-adv", "supervised-tf")
+DQN_FAMILY = ("dqn-human", "wdqn-gan-ae", "wdqn-keep-human", "transfer-dqn-gan-vae-nohotel")
+
+
+def repo_params(**dotted) -> dict:
+    p = copy.deepcopy(yaml.safe_load((REPO / "params.yaml").read_text()))
+    for key, value in dotted.items():
+        params.set_dotted(p, key.replace("__", "."), value)
+    return p
+
+
+def frames_of(p: dict, pair: str) -> int:
+    name = pair.removeprefix("transfer-")
+    return config_for(p, registry.pair_from_name(name)).max_frames
+
+
+def test_null_family_budget_is_train_frames():
+    p = repo_params(train__frames=1234)
+    assert params.get(p, "ppo.frames") is None
+    assert {frames_of(p, pair) for pair in PPO_FAMILY + DQN_FAMILY} == {1234}
+
+
+def test_family_budget_reaches_the_ppo_family_only():
+    p = repo_params(train__frames=1000, ppo__frames=3000)
+    validate(p)
+    assert {pair: frames_of(p, pair) for pair in PPO_FAMILY} == dict.fromkeys(PPO_FAMILY, 3000)
+    assert {pair: frames_of(p, pair) for pair in DQN_FAMILY} == dict.fromkeys(DQN_FAMILY, 1000)
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("ppo.frames", 0, "ppo.frames"),
+    ("ppo.frames", "many", "ppo.frames"),
+    ("gail.frames", 3000, "gail.frames"),
+])
+def test_schema_keeps_the_family_budget_positive_and_in_the_ppo_group(key, value, expected):
+    p = repo_params()
+    params.set_dotted(p, key, value)
+    with pytest.raises(DpwaError) as info:
+        validate(p)
+    assert expected in str(info.value) and "\n" not in str(info.value)
+
+
+def test_only_ppo_family_pairs_depend_on_the_ppo_group():
+    """dvc.yaml's train stages list their pair's `group` params: the PPO family's is `ppo`, the
+    DQN family's `dqn`, so `ppo.frames` re-runs no DQN pair."""
+    pairs = yaml.safe_load((REPO / "dvc.yaml").read_text())["vars"][0]["pairs"]
+    train = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]["train"]["do"]
+    assert "${item.group}" in train["params"]
+    groups = {name: spec["group"] for name, spec in pairs.items()}
+    assert {groups[p] for p in PPO_FAMILY} == {"ppo"}
+    assert {g for name, g in groups.items() if name not in PPO_FAMILY} == {"dqn"}
