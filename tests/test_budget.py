@@ -62,8 +62,8 @@ def test_schema_keeps_the_family_budget_positive_and_in_the_ppo_group(key, value
 def test_only_ppo_family_pairs_depend_on_the_ppo_group():
     """dvc.yaml's train stages list their pair's `group` params: the PPO family's is `ppo`, the
     DQN family's `dqn`, so `ppo.frames` re-runs no DQN pair."""
-    pairs = yaml.safe_load((REPO / "dvc.yaml").read_text())["vars"][0]["pairs"]
-    train = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]["train"]["do"]
+    dvc = yaml.safe_load((REPO / "dvc.yaml").read_text())
+    pairs, train = dvc["vars"][0]["pairs"], dvc["stages"]["train"]["do"]
     assert "${item.group}" in train["params"]
     groups = {name: spec["group"] for name, spec in pairs.items()}
     assert {groups[p] for p in PPO_FAMILY} == {"ppo"}
