@@ -126,3 +126,53 @@ def test_readme_simulation_commands_run(line: str, tiny_project: Path, monkeypat
     if "--json" in args:
         metrics = json.loads(result.output)
         assert 0.0 <= metrics["success"] <= 1.0 and metrics["dialogues"] > 0
+
+
+def readme_exp_runs(text: str) -> list[list[str]]:
+    """The arguments after ``dvc exp run`` of every such command in the README's code blocks
+    (also when it follows ``&&`` in a set-up line)."""
+    runs = []
+    in_block = False
+    for raw in text.splitlines():
+        if raw.lstrip().startswith("```"):
+            in_block = not in_block
+            continue
+        if in_block:
+            for part in re.sub(r"^\$\s*", "", raw.strip()).split("&&"):
+                words = shlex.split(part, comments=True)
+                if words[:3] == ["dvc", "exp", "run"]:
+                    runs.append(words[3:])
+    return runs
+
+
+EXP_RUNS = readme_exp_runs(README.read_text())
+
+
+def test_the_readme_has_its_profiles_exp_runs() -> None:
+    profiles = {a.split("=", 1)[1] for args in EXP_RUNS for a in args if a.startswith("base.")}
+    assert {"quick", "converged"} <= profiles
+
+
+@pytest.mark.parametrize("args", EXP_RUNS, ids=[" ".join(a) for a in EXP_RUNS])
+def test_readme_exp_run_sets_valid_params(args: list[str]) -> None:
+    """Each ``-S key=value`` of a README ``dvc exp run``, applied as DVC applies it (the value read
+    as YAML) to the repository's params.yaml, passes the schema; each target names a stage."""
+    import yaml
+
+    from dpwa_cli import params
+    from dpwa_cli.params_schema import validate
+
+    p = yaml.safe_load((REPO / "params.yaml").read_text())
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    words = iter(args)
+    for word in words:
+        if word == "-S":
+            key, value = next(words).split("=", 1)
+            params.set_dotted(p, key, yaml.safe_load(value))
+        else:
+            assert not word.startswith("-"), f"unexpected option {word}"
+            name, _, item = word.partition("@")
+            assert name in stages, word
+            if item:
+                assert item in stages[name]["foreach"], word
+    validate(p)
