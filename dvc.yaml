@@ -263,7 +263,6 @@ stages:
         - base.profile
         - data.split_map
         - train.seeds
-        - train.frames
         - train.world
         - goals.model
         - evaluate

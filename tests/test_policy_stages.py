@@ -98,8 +98,34 @@ def test_every_pair_trains_and_evaluates(built) -> None:
         assert mean["reward_monitor"] is not None, pair  # Fig. 2's monitor ran
     result = evaluate.evaluate_pair(p, "dqn-human", layout, progress=False)  # the stage's path
     assert result["seeds"] == [0, 1] and result["dialogues"] == 8
+    assert result["frames"] == 400  # the seeds' own budget, read from their last checkpoints
     for name in BASELINES:
         assert 0.0 <= evaluate.evaluate_baseline(p, name, layout)["mean"]["success"] <= 1.0
+
+
+def test_trained_frames_is_the_seeds_common_budget(built, tmp_path: Path) -> None:
+    """A pair's stated budget comes from its seeds' last checkpoints (so the PPO family's own
+    ``ppo.frames`` is what its tables say); seeds that disagree, or a missing one, are an error."""
+    import shutil
+
+    from dpwa_cli.agents.checkpoint import load_policy, save_checkpoint
+    from dpwa_cli.pipeline.evaluate import trained_frames
+    from dpwa_cli.pipeline.runs import train_seed
+    from dpwa_cli.pipeline.train import jobs_for
+
+    layout, p = built
+    dirs = []
+    for job in jobs_for(p, "ppo-human", [0, 1], layout, pair_dir=tmp_path / "trained"):
+        train_seed(job)
+        dirs.append(shutil.copytree(job.out_dir, tmp_path / f"seed{job.seed}"))
+    assert trained_frames(dirs, "ppo-human") == 400
+    payload = {**load_policy(dirs[1] / "last.pt")[1], "frames": 800}
+    save_checkpoint(dirs[1] / "last.pt", payload)
+    with pytest.raises(DpwaError, match="same frames, got seed0 400, seed1 800"):
+        trained_frames(dirs, "ppo-human")
+    (dirs[0] / "last.pt").unlink()
+    with pytest.raises(DpwaError, match="seed0/last.pt: no trained policy"):
+        trained_frames(dirs, "ppo-human")
 
 
 def test_same_seed_same_curve(built) -> None:

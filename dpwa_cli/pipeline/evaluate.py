@@ -7,8 +7,10 @@ baselines (``rule``, ``random`` and ``supervised-warmup``) are evaluated on the 
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 from dpwa_cli import params
+from dpwa_cli.agents.checkpoint import RunFiles, load_policy
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.layout import BASELINES, Layout
 from dpwa_cli.pipeline.executor import run_jobs
@@ -65,8 +67,24 @@ def evaluate_pair(p: dict, pair: str, layout: Layout, seeds: list[int] | None = 
         mean, std = summarise(per_seed)
         by_world[world] = {"per_seed": per_seed, "mean": mean, "std": std}
     return _with_worlds({"pair": pair, "agent": spec.agent, "reward": spec.reward,
-                         "frames": params.get(p, "train.frames", kind=int),
+                         "frames": trained_frames([j.out_dir for j in base], pair),
                          "seeds": [j.seed for j in base], **ctx}, by_world)
+
+
+def trained_frames(out_dirs: list[Path], pair: str) -> int:
+    """The frame budget the seeds in ``out_dirs`` were trained for (their last checkpoints'),
+    so a pair's summary states its own budget: the PPO family's may differ from ``train.frames``."""
+    frames = {}
+    for out_dir in out_dirs:
+        last = RunFiles(out_dir).last
+        if not last.exists():
+            raise DpwaError(f"{last}: no trained policy (run `dvc repro train@{pair}`)")
+        frames[out_dir] = load_policy(last)[1].get("frames")
+    budgets = sorted(set(frames.values()), key=str)
+    if len(budgets) != 1 or not isinstance(budgets[0], int):
+        listed = ", ".join(f"{d.name} {v}" for d, v in frames.items())
+        raise DpwaError(f"{pair}: expected every seed trained for the same frames, got {listed}")
+    return budgets[0]
 
 
 def evaluate_baseline(p: dict, name: str, layout: Layout) -> dict:
@@ -82,7 +100,6 @@ def evaluate_baseline(p: dict, name: str, layout: Layout) -> dict:
 
 def _baseline_in(p: dict, name: str, world: str, eval_seeds: tuple[int, ...],
                  layout: Layout) -> dict:
-    from dpwa_cli.agents.checkpoint import load_policy
     from dpwa_cli.agents.evaluation import run_episodes
     from dpwa_cli.sim.session import aggregate, derive_seed, random_policy, rule_policy, run_episode
 
