@@ -153,3 +153,14 @@ def test_claims_section_rows():
     assert first[8] == NOT_RUN  # its second comparison (GAN-AE > Human) has no dqn-human
     wdqn = [c.strip() for c in rows[2].strip("|").split(" | ")]
     assert wdqn[7] == f"**{TOO_FEW}**"
+
+
+def test_claims_quote_the_mean_the_tables_show():
+    """A pair's mean ± std in the Claims section is the evaluate stage's stored summary (what
+    the tables round), not a sum over the seeds again: on GAIL's tie of the converged run,
+    0.8745, the two ways of summing round to 0.874 and 0.875."""
+    seeds = [0.836, 0.839, 0.866, 0.945, 0.849, 0.839, 0.997, 0.825]
+    entry = {"per_seed": {str(i): {"success": v} for i, v in enumerate(seeds)},
+             "mean": {"success": 0.8745}, "std": {"success": 0.0581}}
+    assert claims._sample(seeds, entry) == "0.875 ± 0.058 (8)"
+    assert claims._sample(seeds) == "0.874 ± 0.058 (8)"  # no stored summary: computed

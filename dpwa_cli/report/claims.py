@@ -133,11 +133,17 @@ def claim_verdict(results: Sequence[Result]) -> str:
 
 
 # ------------------------------------------------------------------------------------ section
-def _sample(values: Sequence[float]) -> str:
+def _sample(values: Sequence[float], entry: Mapping[str, Any] | None = None) -> str:
+    """mean ± std (seeds): the evaluate stage's own summary where the entry has one, so the
+    section rounds the very number the tables show (a tie such as 0.8745 can round either way
+    when the mean is summed again), else computed from ``values``."""
     if not values:
         return "—"
     m = math.fsum(values) / len(values)
     s = math.sqrt(math.fsum((v - m) ** 2 for v in values) / len(values))
+    summary = {k: ((entry or {}).get(k) or {}).get("success") for k in ("mean", "std")}
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in summary.values()):
+        m, s = summary["mean"], summary["std"]
     return f"{m:.3f} ± {s:.3f} ({len(values)})"
 
 
@@ -161,7 +167,7 @@ def claims_section(evals: Mapping[str, Mapping], names: Mapping[str, str] | None
             t = r.test
             rows.append([f"{claim.text} ({claim.where})" if i == 0 else "",
                          f"{names.get(c.a, c.a)} {c.op} {names.get(c.b, c.b)}",
-                         _sample(a), _sample(b),
+                         _sample(a, evals.get(c.a)), _sample(b, evals.get(c.b)),
                          f"{t.diff:+.3f}" if t else "—",
                          (f"{t.t:.2f} ({t.df:.1f})" if math.isfinite(t.t) else
                           f"{t.t} (constant samples)") if t else "—",
