@@ -420,10 +420,9 @@ def train(
         from dpwa_cli.pipeline import train as stage
 
         p = params_io.load(params)
-        if frames is not None:  # this run's budget, whichever family: ppo.frames too
+        if frames is not None:  # this run's budget, whichever family
             params_io.set_dotted(p, "train.frames", frames)
-            if params_io.get(p, "ppo.frames", default=None) is not None:
-                params_io.set_dotted(p, "ppo.frames", frames)
+            params_io.set_dotted(p, "ppo.frames", frames)
         seed_list = _seed_list(p, seeds) if seeds is not None else stage.seeds_from(p)
         summary = stage.train_pair(p, pair, LAYOUT, seeds=seed_list, workers=workers,
                                    pair_dir=out / pair, executor="local")

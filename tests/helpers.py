@@ -10,10 +10,23 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import yaml
+
+from dpwa_cli import params
 from dpwa_cli.multiwoz.db import Database
 from dpwa_cli.sim.external import load_factory
 
 NONE = [["none", "none"]]
+REPO = Path(__file__).resolve().parents[1]
+
+
+def repo_params(overrides: dict | None = None) -> dict:
+    """The repository's params.yaml (a fresh copy), with dotted ``overrides`` set as
+    ``dvc exp run -S`` sets them."""
+    p = yaml.safe_load((REPO / "params.yaml").read_text())
+    for key, value in (overrides or {}).items():
+        params.set_dotted(p, key, value)
+    return p
 
 
 # --- lockstep runs against the real ConvLab code (marker ``peer``) ------------------------------

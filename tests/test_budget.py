@@ -4,7 +4,6 @@ to the ``ppo`` group."""
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 
 import pytest
@@ -15,17 +14,11 @@ from dpwa_cli.agents import registry
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.params_schema import validate
 from dpwa_cli.pipeline.train import config_for
+from tests.helpers import repo_params
 
 REPO = Path(__file__).resolve().parents[1]
 PPO_FAMILY = ("ppo-human", "ppo-gan-vae", "gail-adv", "airl-adv", "supervised-tf")
 DQN_FAMILY = ("dqn-human", "wdqn-gan-ae", "wdqn-keep-human", "transfer-dqn-gan-vae-nohotel")
-
-
-def repo_params(**dotted) -> dict:
-    p = copy.deepcopy(yaml.safe_load((REPO / "params.yaml").read_text()))
-    for key, value in dotted.items():
-        params.set_dotted(p, key.replace("__", "."), value)
-    return p
 
 
 def frames_of(p: dict, pair: str) -> int:
@@ -34,13 +27,13 @@ def frames_of(p: dict, pair: str) -> int:
 
 
 def test_null_family_budget_is_train_frames():
-    p = repo_params(train__frames=1234)
+    p = repo_params({"train.frames": 1234})
     assert params.get(p, "ppo.frames") is None
     assert {frames_of(p, pair) for pair in PPO_FAMILY + DQN_FAMILY} == {1234}
 
 
 def test_family_budget_reaches_the_ppo_family_only():
-    p = repo_params(train__frames=1000, ppo__frames=3000)
+    p = repo_params({"train.frames": 1000, "ppo.frames": 3000})
     validate(p)
     assert {pair: frames_of(p, pair) for pair in PPO_FAMILY} == dict.fromkeys(PPO_FAMILY, 3000)
     assert {pair: frames_of(p, pair) for pair in DQN_FAMILY} == dict.fromkeys(DQN_FAMILY, 1000)
@@ -52,8 +45,7 @@ def test_family_budget_reaches_the_ppo_family_only():
     ("gail.frames", 3000, "gail.frames"),
 ])
 def test_schema_keeps_the_family_budget_positive_and_in_the_ppo_group(key, value, expected):
-    p = repo_params()
-    params.set_dotted(p, key, value)
+    p = repo_params({key: value})
     with pytest.raises(DpwaError) as info:
         validate(p)
     assert expected in str(info.value) and "\n" not in str(info.value)

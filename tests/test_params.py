@@ -3,7 +3,6 @@ are one line naming the user's key; the schema stays in step with the configs it
 
 from __future__ import annotations
 
-import copy
 import os
 import subprocess
 import sys
@@ -16,19 +15,14 @@ import yaml
 from dpwa_cli import params, params_schema
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.params_schema import SCHEMA, SET_ELSEWHERE, validate
+from tests.helpers import repo_params
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def repo_params() -> dict:
-    return yaml.safe_load((REPO / "params.yaml").read_text())
-
-
 def with_value(key: str, value) -> dict:
     """The repository's params with dotted ``key`` set to ``value`` (as ``dvc exp run -S``)."""
-    p = copy.deepcopy(repo_params())
-    params.set_dotted(p, key, value)
-    return p
+    return repo_params({key: value})
 
 
 def error_of(p: dict) -> str:

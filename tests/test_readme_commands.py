@@ -23,9 +23,9 @@ RUNNABLE = {"simulate", "synth"}
 runner = CliRunner()
 
 
-def readme_commands(text: str) -> list[str]:
-    """The `dpwa ...` command lines of the fenced code blocks (``$`` prompts and trailing
-    comments removed, backslash continuations joined)."""
+def code_lines(text: str) -> list[str]:
+    """The lines of the fenced code blocks, stripped, ``$`` prompts removed and backslash
+    continuations joined."""
     lines, in_block, pending = [], False, ""
     for raw in text.splitlines():
         if raw.lstrip().startswith("```"):
@@ -38,10 +38,14 @@ def readme_commands(text: str) -> list[str]:
         if line.endswith("\\"):
             pending = line[:-1] + " "
             continue
-        line = re.sub(r"^\$\s*", "", line)
-        if line.startswith("dpwa "):
-            lines.append(" ".join(shlex.split(line, comments=True)))
+        lines.append(re.sub(r"^\$\s*", "", line))
     return lines
+
+
+def readme_commands(text: str) -> list[str]:
+    """The `dpwa ...` command lines of the fenced code blocks (trailing comments removed)."""
+    return [" ".join(shlex.split(line, comments=True)) for line in code_lines(text)
+            if line.startswith("dpwa ")]
 
 
 COMMANDS = readme_commands(README.read_text())
@@ -131,18 +135,8 @@ def test_readme_simulation_commands_run(line: str, tiny_project: Path, monkeypat
 def readme_exp_runs(text: str) -> list[list[str]]:
     """The arguments after ``dvc exp run`` of every such command in the README's code blocks
     (also when it follows ``&&`` in a set-up line)."""
-    runs = []
-    in_block = False
-    for raw in text.splitlines():
-        if raw.lstrip().startswith("```"):
-            in_block = not in_block
-            continue
-        if in_block:
-            for part in re.sub(r"^\$\s*", "", raw.strip()).split("&&"):
-                words = shlex.split(part, comments=True)
-                if words[:3] == ["dvc", "exp", "run"]:
-                    runs.append(words[3:])
-    return runs
+    return [words[3:] for line in code_lines(text) for part in line.split("&&")
+            if (words := shlex.split(part, comments=True))[:3] == ["dvc", "exp", "run"]]
 
 
 EXP_RUNS = readme_exp_runs(README.read_text())
@@ -161,8 +155,9 @@ def test_readme_exp_run_sets_valid_params(args: list[str]) -> None:
 
     from dpwa_cli import params
     from dpwa_cli.params_schema import validate
+    from tests.helpers import repo_params
 
-    p = yaml.safe_load((REPO / "params.yaml").read_text())
+    p = repo_params()
     stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
     words = iter(args)
     for word in words:

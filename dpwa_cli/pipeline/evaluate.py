@@ -10,7 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from dpwa_cli import params
-from dpwa_cli.agents.checkpoint import RunFiles, load_policy
+from dpwa_cli.agents.checkpoint import POLICY_FORMAT, RunFiles, load_checkpoint, load_policy
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.layout import BASELINES, Layout
 from dpwa_cli.pipeline.executor import run_jobs
@@ -79,12 +79,12 @@ def trained_frames(out_dirs: list[Path], pair: str) -> int:
         last = RunFiles(out_dir).last
         if not last.exists():
             raise DpwaError(f"{last}: no trained policy (run `dvc repro train@{pair}`)")
-        frames[out_dir] = load_policy(last)[1].get("frames")
-    budgets = sorted(set(frames.values()), key=str)
-    if len(budgets) != 1 or not isinstance(budgets[0], int):
+        frames[out_dir] = load_checkpoint(last, POLICY_FORMAT).get("frames")
+    budget = next(iter(frames.values()))
+    if set(frames.values()) != {budget} or not isinstance(budget, int):
         listed = ", ".join(f"{d.name} {v}" for d, v in frames.items())
         raise DpwaError(f"{pair}: expected every seed trained for the same frames, got {listed}")
-    return budgets[0]
+    return budget
 
 
 def evaluate_baseline(p: dict, name: str, layout: Layout) -> dict:

@@ -139,11 +139,10 @@ def _sample(values: Sequence[float], entry: Mapping[str, Any] | None = None) -> 
     when the mean is summed again), else computed from ``values``."""
     if not values:
         return "—"
-    m = math.fsum(values) / len(values)
-    s = math.sqrt(math.fsum((v - m) ** 2 for v in values) / len(values))
-    summary = {k: ((entry or {}).get(k) or {}).get("success") for k in ("mean", "std")}
-    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in summary.values()):
-        m, s = summary["mean"], summary["std"]
+    m, s = (((entry or {}).get(k) or {}).get("success") for k in ("mean", "std"))
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (m, s)):
+        m = math.fsum(values) / len(values)
+        s = math.sqrt(math.fsum((v - m) ** 2 for v in values) / len(values))
     return f"{m:.3f} ± {s:.3f} ({len(values)})"
 
 
