@@ -1,14 +1,17 @@
 # The dpwa pipeline. Each stage: one thin script in stages/ given the paths it reads and writes,
 # the params keys it reads, its outputs. Paths and names: dpwa_cli/layout.py (tests/test_layout.py
 # checks that this file agrees with it); the pairs: pairs.yaml.
+# Every output is `persist: true`: DVC then never deletes it before running the stage (it would on
+# any path that skips the params stage: `--single-item`, `--downstream`), so a stage that refuses
+# its params leaves its outputs as they were; each stage replaces its outputs whole (atomic.py).
 vars:
   - pairs.yaml   # `pairs`: the agent x reward pairs, one row each (the file says what each
                  # field means); one train@ and one evaluate@ stage per row
 
 stages:
-  params:                   # the whole params.yaml checked first: DVC deletes a stage's outputs
-                            # before running it, so a bad value must be refused before any stage
-                            # runs; the mark is the same bytes whenever the file is valid
+  params:                   # the whole params.yaml checked first, so `dvc repro` refuses a bad
+                            # value before any stage runs; the mark is the same bytes whenever
+                            # the file is valid
     cmd: python -m stages.params --params params.yaml --out metrics/params.json
     deps:
       - params.yaml
@@ -36,7 +39,8 @@ stages:
       - data.split_map
       - data.split_maps
     outs:
-      - data/raw/multiwoz
+      - data/raw/multiwoz:
+          persist: true
 
   preprocess:
     cmd: python -m stages.preprocess --raw data/raw/multiwoz --out data/processed --metrics metrics/preprocess.json
@@ -57,8 +61,10 @@ stages:
       - data.split_maps
       - train.world
     outs:
-      - data/processed
-      - metrics/preprocess.json
+      - data/processed:
+          persist: true
+      - metrics/preprocess.json:
+          persist: true
 
   vocab:
     cmd: >-
@@ -76,8 +82,10 @@ stages:
       - vocab.recipe
       - vocab.counts
     outs:
-      - data/vocab
-      - metrics/data.json
+      - data/vocab:
+          persist: true
+      - metrics/data.json:
+          persist: true
 
   goals:
     cmd: python -m stages.goals --raw data/raw/multiwoz --out-dir data/goals
@@ -92,7 +100,8 @@ stages:
       - data.split_map
       - data.split_maps
     outs:
-      - data/goals            # convlab1.json, convlab2.json, corpus.json
+      - data/goals:            # convlab1.json, convlab2.json, corpus.json
+          persist: true
 
   autoencoder:
     foreach: [vae, ae]
@@ -114,8 +123,10 @@ stages:
         - base.seed
         - autoencoder
       outs:
-        - models/autoencoder/${item}.pt
-        - metrics/autoencoder/${item}.json
+        - models/autoencoder/${item}.pt:
+            persist: true
+        - metrics/autoencoder/${item}.json:
+            persist: true
 
   reward:
     foreach:                # name -> state encoder; nohotel = no Hotel dialogues, factored actions
@@ -147,14 +158,17 @@ stages:
         - base.seed
         - reward
       outs:
-        - models/reward/${key}/model.pt
+        - models/reward/${key}/model.pt:
+            persist: true
         - models/reward/${key}/checkpoint.pt:
             persist: true
-        - metrics/reward/${key}.json
+        - metrics/reward/${key}.json:
+            persist: true
       plots:
         - plots/reward/${key}.tsv:
             x: epoch
             y: auc_val
+            persist: true
 
   transfer:                 # why the no-Hotel reward helps or hurts Hotel goals (paper §5.3)
     cmd: >-
@@ -181,6 +195,7 @@ stages:
     outs:
       - metrics/transfer.json:
           cache: false
+          persist: true
 
   pretrain:
     cmd: python -m stages.pretrain --out models/pretrain --metrics metrics/pretrain.json
@@ -209,8 +224,10 @@ stages:
       - gail
       - airl
     outs:
-      - models/pretrain
-      - metrics/pretrain.json
+      - models/pretrain:
+          persist: true
+      - metrics/pretrain.json:
+          persist: true
 
   train:
     foreach: ${pairs}
@@ -251,7 +268,8 @@ stages:
       outs:
         - models/policy/${key}:
             persist: true
-        - metrics/train/${key}.json    # per-seed details (cached: `dvc checkout` restores it)
+        - metrics/train/${key}.json:    # per-seed details (cached: `dvc checkout` restores it)
+            persist: true
 
   evaluate:
     foreach: ${pairs}
@@ -272,7 +290,8 @@ stages:
         - goals.model
         - evaluate
       outs:
-        - metrics/eval/${key}.json     # per-seed and per-world details, read by report (cached)
+        - metrics/eval/${key}.json:     # per-seed and per-world details, read by report (cached)
+            persist: true
 
   baseline:
     foreach: [rule, random, supervised-warmup]
@@ -294,7 +313,8 @@ stages:
         - goals.model
         - evaluate
       outs:
-        - metrics/eval/${item}.json
+        - metrics/eval/${item}.json:
+            persist: true
 
   report:
     cmd: >-
@@ -323,19 +343,26 @@ stages:
     outs:
       - reports/results.md:
           cache: false
+          persist: true
       - reports/figures:
           cache: false
+          persist: true
       - reports/curves:
           cache: false
+          persist: true
       - reports/metrics.json:   # every summary number of the report (plain output)
           cache: false
+          persist: true
       - reports/seeds:          # every per-seed value the Claims test
           cache: false
+          persist: true
       - reports/run:            # the run's params.yaml, dvc.lock and the report's revision
           cache: false
+          persist: true
     metrics:
       - reports/metrics:        # headline numbers: a small file per pair and reward model
           cache: false
+          persist: true
 
 # `dvc metrics show` / `dvc metrics diff`: the report's headline numbers (a file per pair and
 # reward model). Stage summaries and per-seed files are plain outputs; name them to compare

@@ -261,3 +261,15 @@ def test_stage_scripts_take_only_what_dvc_yaml_passes(dvc: dict) -> None:
                     and node.args and isinstance(node.args[0], ast.Constant)}
         assert declared | {"--params"} <= options | {"--params"}, (module, declared - options)
         assert declared, module
+
+
+def test_every_output_is_persistent(dvc: dict) -> None:
+    """DVC deletes a stage's non-persistent outputs before it runs the command, on every path
+    (``--single-item`` and ``--downstream`` skip the params stage), so every output is
+    ``persist: true``: a stage that refuses its params leaves them as they were."""
+    for name in dvc["stages"]:
+        for stage, names in _instances(dvc, name):
+            for section in ("outs", "metrics", "plots"):
+                for out in stage.get(section) or []:
+                    options = next(iter(out.values())) if isinstance(out, dict) else {}
+                    assert options.get("persist") is True, (name, names.get("key"), out)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -218,3 +219,71 @@ def test_dvc_lock_message_is_shown_in_full(project: Path) -> None:
                     "is being blocked by:")
     assert f"(PID {os.getpid()}): dvc repro elsewhere" in text
     assert "If there are no processes with such PIDs" in text
+
+
+# --- DVC paths that skip the params stage ------------------------------------------------------
+
+#: the two probes of issue 24 item 1: (stage, refused key and value, the stage's one line)
+SKIPPED_CHECK = {
+    "report": ("base.profile", "", "params.yaml: base.profile: expected"),
+    "transfer": ("base.seed", -1, "params.yaml: base.seed: expected"),
+}
+
+
+def real_stage_project(root: Path) -> Path:
+    """A DVC project holding the repository's own ``report`` and ``transfer`` stages (as
+    dvc.yaml defines them, outputs and all) and their code; every input a placeholder and every
+    output an earlier run's stand-in. A stage that runs refuses its params before reading any
+    input, so the placeholders are never read."""
+    spec = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    dvc_project(root, {name: spec[name] for name in SKIPPED_CHECK})
+    ignore = shutil.ignore_patterns("__pycache__", "*.so", "*.pyc")
+    for code in ("stages", "dpwa_cli"):
+        shutil.copytree(REPO / code, root / code, ignore=ignore)
+    shutil.copy(REPO / "pairs.yaml", root / "pairs.yaml")
+    for name in SKIPPED_CHECK:
+        for dep in spec[name]["deps"]:
+            path = root / dep
+            if not path.exists():
+                path.parent.mkdir(parents=True, exist_ok=True)
+                (path.mkdir() if not Path(dep).suffix else path.write_text("{}\n"))
+                if path.is_dir():
+                    (path / "placeholder.json").write_text("{}\n")
+        for entry in spec[name].get("outs", []) + spec[name].get("metrics", []):
+            out = root / next(iter(entry))
+            if out.exists() and out.is_file():
+                continue
+            if out.suffix:
+                out.parent.mkdir(parents=True, exist_ok=True)
+                out.write_text(f"{out.name} of an earlier run\n")
+            else:
+                out.mkdir(parents=True, exist_ok=True)
+                (out / "kept.txt").write_text(f"{out.name} of an earlier run\n")
+    return root
+
+
+def every_file(root: Path, under: tuple[str, ...]) -> dict[str, str]:
+    return {str(f.relative_to(root)): hashlib.sha256(f.read_bytes()).hexdigest()
+            for d in under for f in sorted((root / d).rglob("*")) if f.is_file()}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stage", list(SKIPPED_CHECK))
+def test_a_refused_value_deletes_nothing_on_a_path_that_skips_the_params_stage(
+        tmp_path: Path, stage: str) -> None:
+    """Issue 24's probes: ``dvc repro --single-item report`` with ``base.profile: ""`` and
+    ``--single-item transfer`` with ``base.seed: -1`` skip the params stage; DVC deletes no
+    output before the stage runs (each is ``persist: true``), and the stage's refusal is one
+    line naming the key."""
+    root = real_stage_project(tmp_path / "project")
+    key, value, message = SKIPPED_CHECK[stage]
+    before = every_file(root, ("reports", "metrics"))
+    set_param(root, key, value)
+    done = dvc(root, "repro", "--single-item", stage)
+    assert done.returncode != 0
+    lines = [ln for ln in done.stderr.splitlines() if ln.startswith("error: ")]
+    assert len(lines) == 1 and message in lines[0], done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
+    assert every_file(root, ("reports", "metrics")) == before
+    again = dvc(root, "repro", "--downstream", stage)
+    assert again.returncode != 0 and every_file(root, ("reports", "metrics")) == before
