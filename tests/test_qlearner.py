@@ -5,10 +5,11 @@ Both learn from the same seed on the same batches of real simulator states (the 
 every 500-step round. Float32 sums in another order differ in the last bit, and Adam divides
 each gradient by its own running scale, so rounding-level differences grow: a 1-ulp change of
 the previous learner's initial weights moves that learner itself by about 2 % (relative weight
-norm) after 3,000-4,000 steps (the last test here). So the test asks for agreement to 1e-4
+norm) after 3,000-4,000 steps (measured, docs/fast-learner.md). So the test asks for agreement to 1e-4
 after the first round, and after 2,000 steps for what that growth allows: weights within 5 %
 (relative norm), Q-values within 1 % of their scale, and the same greedy action on 95 % of the
-states.
+states. The last test checks what the kernel guarantees on any machine: each of its code paths
+gives the same bits.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import numpy as np
 import pytest
 import torch
 
+from dpwa_cli.agents import kernel as compiled
+from dpwa_cli.agents import qlearner
 from dpwa_cli.agents.qlearner import QLearner
 from dpwa_cli.sim.env import MultiWozEnv
 from tests.fixtures.tiny_world import tiny_resources
@@ -98,15 +101,34 @@ def test_same_seed_same_bits(transitions) -> None:
         assert torch.equal(a.state_dict()[name], b.state_dict()[name])
 
 
-def test_the_tolerance_is_the_previous_learners_own_rounding_growth(transitions) -> None:
-    """Why 5 %: nudging every initial weight of the previous learner by one ulp moves that
-    learner by the same order within 4,000 steps (no new code involved)."""
-    dims, previous = transitions[0], _previous()
-    runs = [previous(dims, 100, 0.9, None, torch.Generator().manual_seed(0)) for _ in range(2)]
-    nudged = runs[1].online.flat.numpy()
-    nudged[:] = np.nextafter(nudged, np.float32(np.inf))
-    runs[1].sync_target()
-    assert 0 < _rel(runs[1], runs[0]) < 1e-6
-    for run in runs:
-        _train(run, transitions, 8)
-    assert _rel(runs[1], runs[0]) > 5e-3
+def _run_on(module, monkeypatch, transitions) -> list[np.ndarray]:
+    """Every number the kernel computes, on code path ``module``: two DQN training rounds (Huber
+    loss), Q-values and greedy actions of 200 states, and 20 Adam and RMSprop steps."""
+    monkeypatch.setattr(qlearner, "kernel", lambda: module)
+    dims, s = transitions[0], transitions[1]
+    learner = _train(QLearner(dims, 100, 0.9, 1.0, torch.Generator().manual_seed(0)),
+                     transitions, 2)
+    out = [learner.online.flat_np.copy(), learner.m_np.copy(), learner.v_np.copy(),
+           learner.online.q_values(s[:200]),
+           np.array([learner.online.greedy(x) for x in s[:200]])]
+    rng = np.random.default_rng(2)
+    p, m, v, sq = (rng.standard_normal(1003).astype(np.float32) ** k for k in (1, 1, 2, 2))
+    for step in range(1, 21):
+        g = rng.standard_normal(1003).astype(np.float32)
+        module.adam(p, g, m, v, (1e-3, 0.9, 0.999, 1e-8, float(step)))
+        module.rmsprop(p, g, sq, (1e-3, 0.99, 1e-8))
+    return [*out, p, m, v, sq]
+
+
+def test_every_code_path_gives_the_same_bits(transitions, monkeypatch) -> None:
+    """The kernel's hot loops are built for AVX-512, AVX2 and the baseline (target_clones picks
+    one at load); each path, built alone and forced in turn, gives the bits of the default build
+    (what the code guarantees: no FMA contraction, no reassociation, sums in a fixed order)."""
+    default = compiled.load()
+    assert default.code_path() == default.paths()[0]
+    reference = _run_on(default, monkeypatch, transitions)
+    for path in default.paths():
+        forced = compiled.load(path)
+        assert forced.code_path() == path
+        for ours, theirs in zip(_run_on(forced, monkeypatch, transitions), reference, strict=True):
+            assert ours.tobytes() == theirs.tobytes(), path

@@ -17,10 +17,35 @@
 #include <stdint.h>
 #include <string.h>
 
+/* The code paths: GCC's target_clones builds each hot loop for AVX-512, AVX2 and the baseline
+ * and picks one when the module loads. DPWA_ONE_PATH builds one of them alone (2 = avx512f,
+ * 1 = avx2, 0 = default), so tests can run each path and compare their bits
+ * (agents/kernel.py builds both kinds). */
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define DPWA_X86_CLONES 1
+#endif
+#if defined(DPWA_ONE_PATH) && defined(DPWA_X86_CLONES)
+#if DPWA_ONE_PATH == 2
+#define DPWA_CLONES __attribute__((target("avx512f")))
+#define DPWA_PATH_NAME "avx512f"
+#elif DPWA_ONE_PATH == 1
+#define DPWA_CLONES __attribute__((target("avx2")))
+#define DPWA_PATH_NAME "avx2"
+#else
+#define DPWA_CLONES
+#define DPWA_PATH_NAME "default"
+#endif
+#elif defined(DPWA_X86_CLONES)
 #define DPWA_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define DPWA_CLONES
+#define DPWA_PATH_NAME "default"
+#endif
+
+/* The hash of this file the build was made from (agents/kernel.py passes it), so a build of
+ * other source is named when it loads instead of failing somewhere inside a run. */
+#ifndef DPWA_SOURCE_SHA
+#define DPWA_SOURCE_SHA "unknown"
 #endif
 
 /* Flush denormals to zero while the kernel runs: Adam's moments of rarely used parameters decay
@@ -421,7 +446,32 @@ static PyObject *rmsprop_step(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* code_path() -> the path the hot loops run: the one built alone, or the one target_clones'
+ * resolver picks on this CPU (the first of avx512f, avx2 it supports, else default). */
+static PyObject *code_path(PyObject *self, PyObject *args) {
+#if defined(DPWA_PATH_NAME)
+    return PyUnicode_FromString(DPWA_PATH_NAME);
+#else
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f")) return PyUnicode_FromString("avx512f");
+    if (__builtin_cpu_supports("avx2")) return PyUnicode_FromString("avx2");
+    return PyUnicode_FromString("default");
+#endif
+}
+
+/* paths() -> the code paths this CPU can run, best first. */
+static PyObject *paths(PyObject *self, PyObject *args) {
+#if defined(DPWA_X86_CLONES)
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f")) return Py_BuildValue("(sss)", "avx512f", "avx2", "default");
+    if (__builtin_cpu_supports("avx2")) return Py_BuildValue("(ss)", "avx2", "default");
+#endif
+    return Py_BuildValue("(s)", "default");
+}
+
 static PyMethodDef methods[] = {
+    {"code_path", code_path, METH_NOARGS, "The code path the hot loops run on this CPU."},
+    {"paths", paths, METH_NOARGS, "The code paths this CPU can run, best first."},
     {"train_round", train_round, METH_VARARGS, "Consecutive DQN Adam steps on sampled batches."},
     {"hidden", hidden, METH_VARARGS, "First-layer ReLU activations of uint8 state rows."},
     {"greedy", greedy, METH_VARARGS, "Greedy action of one uint8 state row."},
@@ -433,4 +483,11 @@ static PyMethodDef methods[] = {
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_qkernel",
                                     "The learners' compiled inner loops.", -1, methods};
 
-PyMODINIT_FUNC PyInit__qkernel(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__qkernel(void) {
+    PyObject *m = PyModule_Create(&module);
+    if (m != NULL && PyModule_AddStringConstant(m, "source_sha", DPWA_SOURCE_SHA) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

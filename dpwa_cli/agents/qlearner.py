@@ -15,24 +15,17 @@ import math
 import numpy as np
 import torch
 
+from dpwa_cli.agents import kernel as compiled
 from dpwa_cli.agents.networks import init_linear_
-from dpwa_cli.errors import DpwaError
-
-try:
-    from dpwa_cli.agents import _qkernel
-except ImportError:  # a source tree that was never built: the error says how to build it
-    _qkernel = None
 
 ADAM_BETAS = (0.9, 0.999)
 ADAM_EPS = 1e-8
 
 
 def kernel():
-    """The compiled kernel module, or a DpwaError saying how to build it."""
-    if _qkernel is None:
-        raise DpwaError("dpwa_cli.agents._qkernel: the compiled DQN kernel is not built; "
-                        "run `pip install -e .` (needs a C compiler)")
-    return _qkernel
+    """The compiled kernel module, built from its source on first use (agents/kernel.py), or a
+    one-line DpwaError saying why it cannot be."""
+    return compiled.load()
 
 
 def _views(flat: torch.Tensor, shapes) -> list[torch.Tensor]:
