@@ -11,7 +11,7 @@ Speed: the network, its hand-written gradient and Adam live in :mod:`dpwa_cli.ag
 whose compiled kernel runs a whole 500-step round in one call (checked against autograd +
 torch.optim.Adam in tests); acting uses the same kernel. The learned reward is added to stored
 transitions in batches (D is frozen, so this equals recomputing it per sample). numpy's BLAS
-should run single-threaded (``OPENBLAS_NUM_THREADS=1`` in the worker's environment).
+runs single-threaded: importing dpwa_cli pins it (dpwa_cli/threads.py).
 """
 
 from __future__ import annotations

@@ -7,18 +7,15 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing as mp
-import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from rich.progress import Progress
 
+from dpwa_cli import threads
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.params_schema import EXECUTORS
-
-# Each worker is one core: stop BLAS/OpenMP from starting a thread per core in every worker.
-_SINGLE_THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
 def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, executor: str = "local",
@@ -26,7 +23,9 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, executor: str = "
              slurm: dict | None = None, progress: bool = True, label: str = "jobs") -> list:
     """``[fn(job) for job in jobs]``, computed in parallel; results keep the order of ``jobs``.
 
-    ``executor="local"``: a process pool of ``workers`` (spawned, single-threaded BLAS);
+    ``executor="local"``: a process pool of ``workers`` (spawned, single-threaded BLAS); one
+    worker or one job runs in this process, where its threads were pinned in time
+    (dpwa_cli/threads.py), else in one spawned worker, so the bits never depend on ``workers``;
     ``"submitit"``: a job array on ``cluster`` (None = auto-detect SLURM, "local" = local
     subprocesses, as the tests use), with ``slurm`` options passed to ``update_parameters``.
     A job's DpwaError reaches the caller as it is.
@@ -37,9 +36,8 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, executor: str = "
         raise DpwaError(f"workers: expected a positive number, got {workers}")
     if executor == "submitit":
         return _submitit(fn, jobs, log_dir or Path("logs/submitit"), cluster, slurm or {})
-    for key, value in _SINGLE_THREAD_ENV.items():
-        os.environ.setdefault(key, value)
-    if workers == 1 or len(jobs) <= 1:
+    threads.pin()  # inherited by the workers (already set when dpwa_cli was imported)
+    if (workers == 1 or len(jobs) <= 1) and threads.PINNED_IN_TIME:
         results = []
         with Progress(disable=not progress, transient=True) as bar:
             task = bar.add_task(label, total=len(jobs))
