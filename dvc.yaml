@@ -324,6 +324,7 @@ stages:
       - stages/report.py
       - metrics/params.json   # the params stage passed
       - dpwa_cli/pipeline/report.py
+      - dpwa_cli/pipeline/machine.py   # the machine it records (provenance.json, results.md)
       - dpwa_cli/report
       - metrics/eval            # all evaluate@* and baseline@* outputs
       - metrics/reward

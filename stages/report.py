@@ -15,7 +15,7 @@ from dpwa_cli.layout import (
     RUN_LOCK_FILE,
     SEEDS_DIR,
 )
-from dpwa_cli.pipeline import report
+from dpwa_cli.pipeline import machine, report
 from dpwa_cli.pipeline.stage_args import LAYOUT, parser
 from dpwa_cli.report import provenance
 
@@ -31,7 +31,8 @@ def main() -> None:
     state = provenance.git_state(LAYOUT.root)
     summary = report.run(params.load(args.params), args.metrics_dir, args.policy_dir, args.out,
                          state["revision"], judges_path=args.judges,
-                         run_files=(args.params, LAYOUT.root / RUN_LOCK_FILE), state=state)
+                         run_files=(args.params, LAYOUT.root / RUN_LOCK_FILE), state=state,
+                         machine=machine.describe())
     print(f"wrote {args.out}/{RESULTS_FILE}, {FIGURES_DIR}/, {REPORT_CURVES_DIR}/, {SEEDS_DIR}/, "
           f"{RUN_DIR}/ and {REPORT_METRICS_FILE} "
           f"({sum(1 for k in summary if k not in ('reward', 'data'))} evaluated pairs)")

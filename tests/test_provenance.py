@@ -116,3 +116,36 @@ def test_the_committed_claims_re_derive_from_the_committed_seed_values(tmp_path)
     for name in listing:
         (tmp_path / Path(name).name).write_text(committed(name))
     assert claims.rederive(tmp_path, tables.NAMES) == _claims(committed("reports/results.md"))
+
+
+def test_the_run_names_its_machine(tmp_path):
+    """provenance.json and one line of results.md name the CPU, the kernel's code path, Python,
+    torch, numpy and their BLAS (issue 24 item 10): numbers torch computes move across CPUs."""
+    import platform
+
+    from dpwa_cli.agents import kernel
+    from dpwa_cli.pipeline import machine
+
+    described = machine.describe()
+    assert described["kernel_path"] == kernel.load().code_path() in kernel.PATHS
+    assert described["python"] == platform.python_version()
+    assert {"cpu", "torch", "torch_blas", "numpy", "numpy_blas"} <= set(described)
+    metrics_dir, policy_dir, params, lock = _project(tmp_path)
+    out = tmp_path / "reports"
+    report.run(P, metrics_dir, policy_dir, out, "r", run_files=(params, lock), machine=described)
+    meta = json.loads((out / "run" / "provenance.json").read_text())
+    assert meta["machine"] == described
+    lines = [ln for ln in (out / "results.md").read_text().splitlines()
+             if ln.startswith("Machine: ")]
+    assert lines == [f"Machine: {machine.one_line(described)} (`run/provenance.json`; which "
+                     "numbers are the same bits on another machine: docs/reference.md)."]
+    assert described["kernel_path"] in lines[0] and described["numpy_blas"] in lines[0]
+
+
+def test_the_cpu_model_is_read_from_cpuinfo(tmp_path):
+    from dpwa_cli.pipeline.machine import cpu_model
+
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC 9654\n")
+    assert cpu_model(info) == "AMD EPYC 9654"
+    assert cpu_model(tmp_path / "absent") not in ("", None)

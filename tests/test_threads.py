@@ -6,7 +6,6 @@ in this process or in a pool of two, even where numpy was loaded first."""
 from __future__ import annotations
 
 import ast
-import hashlib
 import json
 import os
 import subprocess
@@ -55,29 +54,11 @@ def test_every_stage_script_imports_dpwa_cli_before_any_numeric_library() -> Non
                     break
 
 
-def seed_bits(job: tuple[int, str]) -> dict:
-    """One toy-world DQN seed into ``out/seed<k>``: the sha256 of its curve and final weights,
-    with the process it ran in and that process's torch threads."""
-    import torch
-
-    from dpwa_cli.agents import dqn
-    from dpwa_cli.agents.checkpoint import load_policy
-    from tests.fixtures.toy import SMALL_DQN, toy_env, toy_human, toy_log_d
-
-    seed, out = job
-    out_dir = Path(out) / f"seed{seed}"
-    dqn.train(toy_env, SMALL_DQN, seed, out_dir, reward_fn=toy_log_d, human=toy_human())
-    digest = hashlib.sha256((out_dir / "curve.tsv").read_bytes())
-    for name, tensor in sorted(load_policy(out_dir / "last.pt")[1]["state_dict"].items()):
-        digest.update(name.encode() + tensor.numpy().tobytes())
-    return {"bits": digest.hexdigest(), "pid": os.getpid(), "threads": torch.get_num_threads()}
-
-
 RUN = """
 {first}
 import json, os
 from dpwa_cli.pipeline.executor import run_jobs
-from tests.test_threads import seed_bits
+from tests.fixtures.toy import seed_bits
 jobs = [(seed, {out!r}) for seed in (0, 1)]
 print(json.dumps({{"main": os.getpid(),
                   "seeds": run_jobs(seed_bits, jobs, workers={workers}, progress=False)}}))

@@ -29,6 +29,7 @@ from dpwa_cli.layout import (
     json_file,
     tsv_file,
 )
+from dpwa_cli.pipeline.machine import one_line
 from dpwa_cli.report import (
     aggregate,
     claims,
@@ -55,15 +56,17 @@ def context(p: dict, git_rev: str) -> tables.ReportContext:
 
 def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
         judges_path: Path | None = None, run_files: tuple[Path, Path | None] | None = None,
-        state: dict | None = None) -> dict:
+        state: dict | None = None, machine: dict | None = None) -> dict:
     """Read every input first, then write results.md, figures/, curves/, metrics.json (every
     summary number), the headline metrics directory (one small file per pair and reward),
     seeds/ (every per-seed value the Claims test) and, given ``run_files`` (the run's
     params.yaml and dvc.lock), run/ (provenance.py).
 
     ``judges_path`` (default: the judges' file in ``out``, optional): the external judges' results;
-    ``state``: provenance.git_state of the checkout (default: ``git_rev``, dirty unknown)."""
-    ctx = context(p, git_rev)
+    ``state``: provenance.git_state of the checkout (default: ``git_rev``, dirty unknown);
+    ``machine``: pipeline.machine.describe() of the machine the run was made on (recorded in
+    results.md and run/provenance.json; None: not recorded)."""
+    ctx = replace(context(p, git_rev), machine=one_line(machine) if machine else "")
     monitor_model = params.get(p, "train.monitor_reward", default="gan-vae-full",
                                kind=(str, type(None))) or "none"  # null: no monitor, no Fig. 2
     evals = _evals(metrics_dir)
@@ -104,7 +107,8 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
                                if summary_of else {})})
     if run_files is not None:
         provenance.write_run(out / RUN_DIR, *run_files,
-                             state if state is not None else {"revision": git_rev, "dirty": None})
+                             state if state is not None else {"revision": git_rev, "dirty": None},
+                             machine=machine)
     return summary
 
 

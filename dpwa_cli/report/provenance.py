@@ -1,6 +1,7 @@
 """What a committed report was made from, so a reader can re-derive it: ``reports/run/`` holds
 the params.yaml and dvc.lock of the run, and ``provenance.json`` the git revision the report
-stage ran at and whether the tracked files (outside ``reports/``) differed from it.
+stage ran at, whether the tracked files (outside ``reports/``) differed from it, and the
+machine (CPU, the DQN kernel's code path, Python, torch, numpy and their BLAS).
 
 The copied dvc.lock leaves out the report stage's own entry: DVC writes it after the stage, so
 keeping it would make a second run of the report differ from the first."""
@@ -45,9 +46,11 @@ def lock_without_report(lock_text: str) -> str:
     return yaml.safe_dump(lock, sort_keys=False, allow_unicode=True)
 
 
-def write_run(out: Path, params_path: Path, lock_path: Path | None, state: dict) -> None:
+def write_run(out: Path, params_path: Path, lock_path: Path | None, state: dict,
+              machine: dict | None = None) -> None:
     """``out`` = reports/run/: params.yaml, dvc.lock (when the run has one) and
-    provenance.json, written whole or not at all."""
+    provenance.json (with ``machine``, the machine the run was made on, when given), written
+    whole or not at all."""
     with atomic_path(out) as tmp:
         tmp.mkdir()
         (tmp / RUN_PARAMS_FILE).write_bytes(Path(params_path).read_bytes())
@@ -56,6 +59,6 @@ def write_run(out: Path, params_path: Path, lock_path: Path | None, state: dict)
             (tmp / RUN_LOCK_FILE).write_text(lock_without_report(Path(lock_path).read_text()))
         metrics.write(tmp / PROVENANCE_FILE, {
             "report_revision": state.get("revision"), "dirty": state.get("dirty"),
-            "dvc_lock": has_lock,
+            "dvc_lock": has_lock, **({"machine": machine} if machine else {}),
             "note": "params.yaml and dvc.lock are the run's own; the revision is the one the "
                     "report stage ran at; dirty: tracked files outside reports/ differed from it"})

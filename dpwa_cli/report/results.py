@@ -36,6 +36,8 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
         "do not edit by hand.",
         f"Profile: **{ctx.profile}** · split map: **{ctx.split_map}** (params.yaml) · git "
         f"revision: **{ctx.git_rev}**.",
+        *([f"Machine: {ctx.machine} (`run/provenance.json`; which numbers are the same bits on "
+           "another machine: docs/reference.md).", ""] if ctx.machine else []),
         "Every number in an *ours* column (and in the tables without a *paper* column) was "
         "computed by this pipeline; columns labelled *paper* quote Li et al. (2020). A pair "
         f"without an evaluation file is shown as \"{tables.NOT_RUN}\".",

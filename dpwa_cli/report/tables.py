@@ -32,6 +32,7 @@ class ReportContext:
     profile: str = "paper"
     split_map: str = "paper"
     flags: Mapping[str, str] = field(default_factory=dict)  # pair -> its curve's flags (flags.py)
+    machine: str = ""  # the machine the run's numbers come from, in one line ("": not recorded)
 
 
 #: the DQN family in the row order of the paper's Table 1
