@@ -1,12 +1,16 @@
 """Shared fixtures: where the MultiWOZ mirror is (and the mirror-marked tests' skip rule), the
 tiny world (tests/fixtures/tiny_world.py: its DB, a rule DST on it, its simulator resources),
-and one torch thread."""
+and one torch thread; importing dpwa_cli first pins the numeric libraries' threads."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
+
+# before any test module loads numpy: one thread per library, as every stage and `dpwa` command
+# runs (dpwa_cli/threads.py)
+import dpwa_cli  # noqa: F401
 
 REPO = Path(__file__).resolve().parents[1]
 MIRROR = REPO.parent / "shared" / "multiwoz"
