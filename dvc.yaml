@@ -9,9 +9,10 @@ stages:
   params:                   # the whole params.yaml checked first: DVC deletes a stage's outputs
                             # before running it, so a bad value must be refused before any stage
                             # runs; the mark is the same bytes whenever the file is valid
-    cmd: python -m stages.params --params params.yaml --out metrics/params.json
+    cmd: python -m stages.params --params params.yaml --pairs pairs.yaml --out metrics/params.json
     deps:
       - params.yaml
+      - pairs.yaml          # its rows, checked whole (a bad row refused before any train@ runs)
       - stages/params.py
       - dpwa_cli/pipeline/params.py
       - dpwa_cli/params.py

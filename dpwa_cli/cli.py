@@ -21,16 +21,21 @@ from rich.console import Console
 from rich.measure import Measurement
 from rich.table import Table
 
-from dpwa_cli import params as params_io
 from dpwa_cli.errors import DpwaError, shown
-from dpwa_cli.layout import (
-    PAIR_ROWS,
-    REWARD_MODEL_FILE,
-    REWARD_MODELS,
-    Layout,
-    rel,
-    table_file,
-)
+
+try:  # the layout reads pairs.yaml, whose rows make the choices below: a bad table is one line
+    from dpwa_cli.layout import (
+        PAIR_ROWS,
+        REWARD_MODEL_FILE,
+        REWARD_MODELS,
+        Layout,
+        rel,
+        table_file,
+    )
+except DpwaError as exc:
+    raise SystemExit(f"error: {' '.join(str(exc).split())}") from None
+
+from dpwa_cli import params as params_io  # noqa: E402  (after the pairs table is known good)
 
 app = typer.Typer(help="Guided dialogue policy learning without adversarial learning in the loop.",
                   no_args_is_help=True, add_completion=True)

@@ -8,6 +8,7 @@ checks that the two agree).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -76,28 +77,124 @@ class PairRow:
         return self.variant == TRANSFER_GROUP
 
 
-_ROW_FIELDS = {"agent", "reward", "algorithm", "variant", "title", "inputs", "settings"}
+#: a row's fields: the required ones (each a non-empty string, but inputs), and settings (optional)
+_ROW_FIELDS = ("agent", "reward", "algorithm", "variant", "title", "inputs")
+_OPTIONAL_FIELDS = ("settings",)
+#: the two inputs every row names (dvc.yaml's two deps of its train@ stage)
+_INPUTS = ("reward", "start")
+#: the trainers a row's ``algorithm`` may name: the keys of ``agents.registry.ALGORITHMS``, which
+#: checks at import that the two agree (kept here so pairs.yaml is checked without torch)
+ALGORITHM_NAMES = ("dqn", "ppo")
+#: the params groups a row's ``variant`` may name: its algorithm's own, a group overlaying the
+#: ppo group (gail, airl, supervised), or the transfer study's (tests/test_params.py checks that
+#: each is a group of params_schema.SCHEMA)
+VARIANT_GROUPS = (*ALGORITHM_NAMES, "gail", "airl", "supervised", TRANSFER_GROUP)
+#: an agent's or reward's name: lower-case words joined by "-" (the CLI's choices, a stage name)
+_NAME = re.compile(r"[a-z0-9]+(-[a-z0-9]+)*")
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a mapping that gives one key twice (PyYAML keeps the last
+    silently, so a duplicate row would replace the first without a word)."""
+
+
+def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False):
+    first: dict[Any, int] = {}
+    for key_node, _ in node.value:
+        key, line = loader.construct_object(key_node, deep=True), key_node.start_mark.line + 1
+        try:
+            if key in first:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"{key!r} given twice (lines {first[key]} and {line})",
+                    key_node.start_mark)
+        except TypeError:  # an unhashable key: the base constructor says so
+            break
+        first[key] = line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
+def _shown_path(path: Path) -> str:
+    """``path`` as errors name it: relative to the working directory when inside it."""
+    try:
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except (ValueError, OSError):
+        return str(path)
+
+
+def _row_problem(name: Any, row: Any) -> str | None:
+    """What is wrong with one row of the table (a field and what it expects), or None."""
+    if not isinstance(name, str) or not name:
+        return f"pair {name!r}: a pair's name must be a non-empty string"
+    if not isinstance(row, dict):
+        return f"pair {name}: expected a mapping of the fields {', '.join(_ROW_FIELDS)}"
+    for field in row:
+        if field not in _ROW_FIELDS + _OPTIONAL_FIELDS:
+            return (f"pair {name}: unknown field {field!r} (expected "
+                    f"{', '.join(_ROW_FIELDS + _OPTIONAL_FIELDS)})")
+    for field in _ROW_FIELDS:
+        if field not in row:
+            return f"pair {name}: field {field}: missing"
+    for field in ("agent", "reward", "algorithm", "variant", "title"):
+        value = row[field]
+        if not isinstance(value, str) or not value.strip():
+            return f"pair {name}: field {field}: expected a non-empty string, got {value!r}"
+    for field in ("agent", "reward"):
+        if not _NAME.fullmatch(row[field]):
+            return (f"pair {name}: field {field}: expected lower-case words joined by '-', got "
+                    f"{row[field]!r}")
+    if row["algorithm"] not in ALGORITHM_NAMES:
+        return (f"pair {name}: field algorithm: unknown algorithm {row['algorithm']!r} "
+                f"(expected one of {', '.join(ALGORITHM_NAMES)})")
+    if row["variant"] not in VARIANT_GROUPS:
+        return (f"pair {name}: field variant: unknown params group {row['variant']!r} "
+                f"(expected one of {', '.join(VARIANT_GROUPS)})")
+    inputs = row["inputs"]
+    if not isinstance(inputs, dict) or set(inputs) != set(_INPUTS) or not all(
+            isinstance(v, str) and v.strip() for v in inputs.values()):
+        return (f"pair {name}: field inputs: expected {{reward: <path>, start: <path>}}, got "
+                f"{inputs!r}")
+    settings = row.get("settings")
+    if settings is not None and (not isinstance(settings, dict) or not all(
+            isinstance(k, str) and isinstance(v, bool | int | float | str)
+            for k, v in settings.items())):
+        return (f"pair {name}: field settings: expected a mapping of config field -> number, "
+                f"string or true/false, got {settings!r}")
+    transfer = TRANSFER_PREFIX if row["variant"] == TRANSFER_GROUP else ""
+    if name != f"{transfer}{row['agent']}-{row['reward']}":
+        return (f"pair {name}: its name must be agent-reward ({row['agent']}-{row['reward']}, "
+                f"{TRANSFER_PREFIX}... in the transfer study)")
+    return None
 
 
 def read_pairs(path: Path = PAIRS_FILE) -> dict[str, PairRow]:
-    """``pairs.yaml``'s rows by pair name, in file order; DpwaError naming a malformed row."""
+    """``pairs.yaml``'s rows by pair name, in file order, the whole table checked first: a
+    duplicate key, a missing or unknown field, a wrong type or an unknown algorithm is one
+    DpwaError naming the file, the row and the field."""
+    where = _shown_path(path)
     try:
-        table = yaml.safe_load(path.read_text(encoding="utf-8"))["pairs"]
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
-        raise DpwaError(f"{path}: not a pairs table ({exc})") from None
+        data = yaml.load(Path(path).read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+    except OSError as exc:
+        raise DpwaError(f"{where}: cannot read the pairs table ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise DpwaError(f"{where}: not UTF-8 text (expected the pairs table)") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f"line {mark.line + 1}: " if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise DpwaError(f"{where}: {at}{problem}") from None
+    table = data.get("pairs") if isinstance(data, dict) else None
+    if not isinstance(table, dict) or not table:
+        raise DpwaError(f"{where}: expected a top-level 'pairs' mapping of pair name -> row")
     rows = {}
     for name, row in table.items():
-        if not isinstance(row, dict) or not {*_ROW_FIELDS} - {"settings"} <= set(row) or \
-                set(row) - _ROW_FIELDS:
-            raise DpwaError(f"{path}: pair {name}: expected the fields "
-                            f"{', '.join(sorted(_ROW_FIELDS))} (settings optional)")
-        if name != f"{TRANSFER_PREFIX if row['variant'] == TRANSFER_GROUP else ''}" \
-                   f"{row['agent']}-{row['reward']}":
-            raise DpwaError(f"{path}: pair {name}: its name must be agent-reward "
-                            f"({row['agent']}-{row['reward']}, {TRANSFER_PREFIX}... in the "
-                            "transfer study)")
+        problem = _row_problem(name, row)
+        if problem is not None:
+            raise DpwaError(f"{where}: {problem}")
         rows[name] = PairRow(name, row["agent"], row["reward"], row["algorithm"], row["variant"],
-                             str(row["title"]), tuple(row["inputs"].items()),
+                             row["title"], tuple((k, row["inputs"][k]) for k in _INPUTS),
                              tuple((row.get("settings") or {}).items()))
     return rows
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import random
+import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -177,15 +178,28 @@ def write_project(root: Path, tables: dict[str, list[dict]], vocab) -> Path:
 def dvc_project(root: Path, stages: dict, p: dict | None = None) -> Path:
     """A DVC project at ``root`` (``dvc init --no-scm``) whose dvc.yaml is the repository's own
     ``params`` stage followed by ``stages`` (stand-ins, each depending on the params stage's
-    mark), and whose params.yaml is ``p`` (default: the committed params). Its commands run with
+    mark), and whose params.yaml is ``p`` (default: the committed params), beside the committed pairs.yaml. Its commands run with
     the repository importable (set ``PYTHONPATH`` to :data:`REPO` when running DVC)."""
     from dpwa_cli.layout import PARAMS_STAGE
 
     first = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"][PARAMS_STAGE]
-    first["deps"] = ["params.yaml"]  # the repository's code is not in the project
+    first["deps"] = ["params.yaml", "pairs.yaml"]  # the repository's code is not in the project
     root.mkdir(parents=True, exist_ok=True)
     (root / "dvc.yaml").write_text(yaml.safe_dump({"stages": {PARAMS_STAGE: first, **stages}},
                                                   sort_keys=False))
     (root / "params.yaml").write_text(yaml.safe_dump(repo_params() if p is None else p))
+    (root / "pairs.yaml").write_text(committed("pairs.yaml"))
     subprocess.run([sys.executable, "-m", "dvc", "init", "--no-scm", "-q"], cwd=root, check=True)
+    return root
+
+
+def project_copy(tmp: Path) -> Path:
+    """A copy of the project's code, pipeline and tables under ``tmp`` (no data, models or git):
+    a fresh interpreter with ``PYTHONPATH`` on it reads the copy's pairs.yaml."""
+    root = tmp / "project"
+    skip = shutil.ignore_patterns("__pycache__", "*.egg-info")
+    for folder in ("dpwa_cli", "stages"):
+        shutil.copytree(REPO / folder, root / folder, ignore=skip)
+    for name in ("dvc.yaml", "params.yaml", "pairs.yaml", ".dvcignore"):
+        shutil.copy2(REPO / name, root / name)
     return root

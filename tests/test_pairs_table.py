@@ -5,12 +5,13 @@ CLI's choices and ``--help``, the report's name), with no other file edited."""
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from tests.helpers import project_copy
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -55,17 +56,6 @@ print(json.dumps({{
 """
 
 
-def _project(tmp: Path) -> Path:
-    """A copy of the project's code, pipeline and tables (no data, models or git)."""
-    root = tmp / "project"
-    skip = shutil.ignore_patterns("__pycache__", "*.egg-info")
-    for folder in ("dpwa_cli", "stages"):
-        shutil.copytree(REPO / folder, root / folder, ignore=skip)
-    for name in ("dvc.yaml", "params.yaml", "pairs.yaml", ".dvcignore"):
-        shutil.copy2(REPO / name, root / name)
-    return root
-
-
 def _run(cmd: list[str], root: Path) -> str:
     env = {"PYTHONPATH": str(root), "PATH": str(Path(sys.executable).parent) + ":/usr/bin:/bin",
            "HOME": str(root), "DVC_NO_ANALYTICS": "1"}
@@ -76,7 +66,7 @@ def _run(cmd: list[str], root: Path) -> str:
 
 @pytest.mark.slow
 def test_a_row_of_pairs_yaml_is_a_pair_everywhere(tmp_path: Path) -> None:
-    root = _project(tmp_path)
+    root = project_copy(tmp_path)
     table = root / "pairs.yaml"
     table.write_text(table.read_text(encoding="utf-8") + ROW, encoding="utf-8")
     dvc = str(Path(sys.executable).parent / "dvc")

@@ -18,6 +18,7 @@ calls the algorithm's trainer.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +30,14 @@ from dpwa_cli.agents import dqn, ppo
 from dpwa_cli.agents.buffers import HumanData
 from dpwa_cli.agents.evaluation import EnvFn, RewardFn
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.layout import PAIR_ROWS, REWARD_MODELS, TRANSFER_PREFIX, PairRow
+from dpwa_cli.layout import (
+    ALGORITHM_NAMES,
+    PAIR_ROWS,
+    PAIRS_FILE,
+    REWARD_MODELS,
+    TRANSFER_PREFIX,
+    PairRow,
+)
 
 LEARNED_REWARDS = tuple(REWARD_MODELS)
 
@@ -69,6 +77,9 @@ ALGORITHMS: dict[str, Algorithm] = {
     "dqn": Algorithm(dqn.DQNConfig, _dqn),
     "ppo": Algorithm(ppo.PPOConfig, _ppo),
 }
+if tuple(ALGORITHMS) != ALGORITHM_NAMES:  # pairs.yaml is checked against layout's names
+    raise DpwaError(f"agents.registry: ALGORITHMS {tuple(ALGORITHMS)} differ from "
+                    f"layout.ALGORITHM_NAMES {ALGORITHM_NAMES}")
 
 
 @dataclass(frozen=True)
@@ -85,9 +96,27 @@ class PairSpec:
 
     @classmethod
     def of(cls, row: PairRow) -> PairSpec:
+        """The row's spec; DpwaError naming pairs.yaml, the row and the field of a setting its
+        algorithm's config has not, or of another type than the config's default."""
         if row.algorithm not in ALGORITHMS:
-            raise DpwaError(f"pairs.yaml: pair {row.name}: unknown algorithm {row.algorithm!r} "
-                            f"(expected one of {', '.join(ALGORITHMS)})")
+            raise DpwaError(f"{PAIRS_FILE.name}: pair {row.name}: field algorithm: unknown "
+                            f"algorithm {row.algorithm!r} (expected one of "
+                            f"{', '.join(ALGORITHMS)})")
+        config = ALGORITHMS[row.algorithm].config
+        defaults = {f.name: f.default for f in dataclasses.fields(config)}
+        for field, value in row.settings:
+            if field not in defaults:
+                raise DpwaError(f"{PAIRS_FILE.name}: pair {row.name}: field settings: "
+                                f"{field!r} is not a field of {config.__name__}")
+            default = defaults[field]
+            same = isinstance(value, bool) == isinstance(default, bool) and (
+                default is dataclasses.MISSING or default is None
+                or isinstance(value, type(default))
+                or (isinstance(default, float) and isinstance(value, int)))
+            if not same:
+                raise DpwaError(f"{PAIRS_FILE.name}: pair {row.name}: field settings: {field}: "
+                                f"expected a {type(default).__name__} like {config.__name__}'s "
+                                f"default {default!r}, got {value!r}")
         return cls(row.name, row.agent, row.reward, row.algorithm, row.variant, row.settings,
                    row.transfer)
 
