@@ -258,13 +258,15 @@ def simulate(
     goal_split: GoalSplitOpt = None,
 ) -> None:
     """Simulate dialogues of a system (rule, random, or any act-level agent) against the agenda
-    user; print the mean metrics."""
-    from rich.progress import track
+    user; print the mean metrics. Any number of dialogues runs in constant memory (each
+    dialogue's metrics are summed as it ends); Ctrl-C prints the means so far in one line and
+    exits 130."""
+    from rich.progress import Progress
 
     from dpwa_cli.sim.session import (
-        aggregate,
+        RunningMetrics,
         derive_seed,
-        episode_seeds,
+        iter_episode_seeds,
         random_policy,
         run_episode,
     )
@@ -273,23 +275,36 @@ def simulate(
     world_name = _value(world)
     res = _resources(db, vocab, goal_model, goal_split, world_name)
     session = res.session()
-    seeds = episode_seeds(seed, dialogues)
+    seeds = iter_episode_seeds(seed, dialogues)
     if agent is not None:
-        from dpwa_cli.sim.external import make_agent, play
+        from dpwa_cli.sim.external import make_agent, play_each
 
-        system = make_agent(agent, agent_path)
         label = agent
-        metrics = play(system, session, seeds, turn_timeout=turn_timeout or None,
-                       name=f"agent {agent}")
+        episodes = (m for _, m in play_each(make_agent(agent, agent_path), session, seeds,
+                                            turn_timeout=turn_timeout or None,
+                                            name=f"agent {agent}"))
     else:
         label = _value(policy)
         rule = make_rule(res.db) if label == "rule" else None
-        episodes = []
-        for s in track(seeds, description=f"simulate {label}", transient=True,
-                       disable=as_json, console=err_console):
-            act = rule or random_policy(derive_seed(s, "policy"), len(res.vocab))
-            episodes.append(run_episode(session, s, act))
-        metrics = aggregate(episodes)
+        episodes = (run_episode(session, s, rule or random_policy(derive_seed(s, "policy"),
+                                                                   len(res.vocab)))
+                    for s in seeds)
+    running = RunningMetrics()
+    try:
+        with Progress(console=err_console, transient=True, disable=as_json) as progress:
+            task = progress.add_task(f"simulate {label}", total=dialogues)
+            for m in episodes:
+                running.add(m)
+                progress.advance(task)
+    except KeyboardInterrupt:
+        done = running.result() if running.n else None
+        means = "" if done is None else (
+            f": success {done['success']:.4f}, complete {done['complete']:.4f}, turns "
+            f"{done['turns']:.2f}")
+        err_console.print(f"interrupted after {running.n:,} of {dialogues:,} dialogues{means}",
+                          highlight=False, soft_wrap=True)
+        raise typer.Exit(130) from None
+    metrics = running.result()
     result = {"policy": label, "world": world_name, "dialogues": dialogues, "seed": seed,
               **metrics}
     if as_json:

@@ -19,12 +19,12 @@ from __future__ import annotations
 import importlib
 import random
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
 from dpwa_cli.errors import DpwaError, shown
-from dpwa_cli.sim.session import DialogueSession, aggregate, derive_seed
+from dpwa_cli.sim.session import DialogueSession, EpisodeMetrics, RunningMetrics, derive_seed
 from dpwa_cli.sim.timed import CallTimeout, TimedCaller
 
 AgentPaths = str | Path | Sequence[str | Path] | None
@@ -175,7 +175,7 @@ def _call(caller: TimedCaller | None, fn, args: tuple, what: Callable[[], str]):
         raise DpwaError(f"{what()}: raised {_brief(exc)}") from None
 
 
-def play(agent: ActAgent, session: DialogueSession, seeds: Sequence[int], *,
+def play(agent: ActAgent, session: DialogueSession, seeds: Iterable[int], *,
          per_dialogue: bool = False, reseed: bool = True, turn_timeout: float | None = None,
          name: str = "agent") -> dict:
     """Mean metrics (:func:`~dpwa_cli.sim.session.aggregate`) of ``agent`` over ``seeds``
@@ -184,23 +184,33 @@ def play(agent: ActAgent, session: DialogueSession, seeds: Sequence[int], *,
     With ``per_dialogue`` the result also has ``"per_dialogue"``: one dict per seed (the seed
     and its :class:`~dpwa_cli.sim.session.EpisodeMetrics` fields), in seed order.
     """
-    episodes = []
-    rows = []
-    caller = TimedCaller(turn_timeout) if turn_timeout else None
-    try:
-        for index, seed in enumerate(seeds):
-            m = _play(agent, session, seed, reseed, caller, name,
-                      f"dialogue {index} (seed {seed})")
-            episodes.append(m)
-            if per_dialogue:
-                rows.append({"seed": seed, **m.as_dict()})
-    finally:
-        if caller is not None:
-            caller.close()
-    out = aggregate(episodes)
+    running, rows = RunningMetrics(), []
+    for seed, m in play_each(agent, session, seeds, reseed=reseed, turn_timeout=turn_timeout,
+                             name=name):
+        running.add(m)
+        if per_dialogue:
+            rows.append({"seed": seed, **m.as_dict()})
+    out = running.result()
     if per_dialogue:
         out["per_dialogue"] = rows
     return out
 
 
-__all__ = ["ActAgent", "load_factory", "make_agent", "play", "play_episode", "seed_globals"]
+def play_each(agent: ActAgent, session: DialogueSession, seeds: Iterable[int], *,
+              reseed: bool = True, turn_timeout: float | None = None,
+              name: str = "agent") -> Iterator[tuple[int, EpisodeMetrics]]:
+    """``(seed, metrics)`` of each dialogue of ``agent`` over ``seeds``, as each ends (one
+    timed caller for the whole run; :func:`play`'s dialogues): a run of any length in constant
+    memory."""
+    caller = TimedCaller(turn_timeout) if turn_timeout else None
+    try:
+        for index, seed in enumerate(seeds):
+            yield seed, _play(agent, session, seed, reseed, caller, name,
+                              f"dialogue {index} (seed {seed})")
+    finally:
+        if caller is not None:
+            caller.close()
+
+
+__all__ = ["ActAgent", "load_factory", "make_agent", "play", "play_each", "play_episode",
+           "seed_globals"]

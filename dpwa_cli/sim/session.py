@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import random
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -54,7 +54,12 @@ def derive_seed(seed: int, purpose: str) -> int:
 
 def episode_seeds(seed: int, n: int) -> list[int]:
     """``n`` distinct-looking episode seeds for a run seeded by ``seed`` (deterministic)."""
-    return [derive_seed(seed, f"episode/{i}") for i in range(n)]
+    return list(iter_episode_seeds(seed, n))
+
+
+def iter_episode_seeds(seed: int, n: int) -> Iterator[int]:
+    """:func:`episode_seeds` one at a time, so a run of any length holds one seed at once."""
+    return (derive_seed(seed, f"episode/{i}") for i in range(n))
 
 
 @dataclass(frozen=True)
@@ -326,24 +331,57 @@ def _mean(values: Sequence[float | None]) -> float | None:
     return sum(vals) / len(vals) if vals else None
 
 
-def aggregate(episodes: Sequence[EpisodeMetrics]) -> dict:
+class RunningMetrics:
+    """The mean metrics of a run as its episodes arrive, in constant memory: :meth:`result` is
+    what :func:`aggregate` gives for the same episodes in the same order (the same sums)."""
+
+    _MEANS = ("inform_precision", "inform_recall", "inform_f1", "book_rate")
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._sums = {"success": 0, "complete": 0, "turns": 0, "system_actions": 0,
+                      "capped": 0, "malformed": 0}
+        self._defined = {k: [0, 0] for k in self._MEANS}  # [sum, episodes defining it]
+
+    def add(self, e: EpisodeMetrics) -> None:
+        self.n += 1
+        for key in self._sums:
+            self._sums[key] += getattr(e, key)
+        for key, acc in self._defined.items():
+            v = getattr(e, key)
+            if v is not None:
+                acc[0] += v
+                acc[1] += 1
+
+    def result(self) -> dict:
+        """Mean metrics over the episodes so far; P/R/F1 and book rate over the episodes that
+        define them; DpwaError before the first."""
+        n = self.n
+        if n == 0:
+            raise DpwaError("simulate: expected at least one dialogue")
+        sums = self._sums
+        mean = {k: acc[0] / acc[1] if acc[1] else None for k, acc in self._defined.items()}
+        return {
+            "dialogues": n,
+            "success": sums["success"] / n,
+            "complete": sums["complete"] / n,
+            "inform_precision": mean["inform_precision"],
+            "inform_recall": mean["inform_recall"],
+            "inform_f1": mean["inform_f1"],
+            "book_rate": mean["book_rate"],
+            "turns": sums["turns"] / n,
+            "system_actions": sums["system_actions"] / n,
+            "capped": sums["capped"] / n,
+            "malformed": sums["malformed"],
+        }
+
+
+def aggregate(episodes: Iterable[EpisodeMetrics]) -> dict:
     """Mean metrics over episodes; P/R/F1 and book rate over the episodes that define them."""
-    n = len(episodes)
-    if n == 0:
-        raise DpwaError("simulate: expected at least one dialogue")
-    return {
-        "dialogues": n,
-        "success": sum(e.success for e in episodes) / n,
-        "complete": sum(e.complete for e in episodes) / n,
-        "inform_precision": _mean([e.inform_precision for e in episodes]),
-        "inform_recall": _mean([e.inform_recall for e in episodes]),
-        "inform_f1": _mean([e.inform_f1 for e in episodes]),
-        "book_rate": _mean([e.book_rate for e in episodes]),
-        "turns": sum(e.turns for e in episodes) / n,
-        "system_actions": sum(e.system_actions for e in episodes) / n,
-        "capped": sum(e.capped for e in episodes) / n,
-        "malformed": sum(e.malformed for e in episodes),
-    }
+    running = RunningMetrics()
+    for e in episodes:
+        running.add(e)
+    return running.result()
 
 
 def run_episode(session: DialogueSession, seed: int,
@@ -402,13 +440,11 @@ def simulate(
     if policy not in ("rule", "random"):
         raise DpwaError(f"policy: expected 'rule' or 'random', got {shown(policy)}")
     session = DialogueSession(db, vocab, decoder, goals, config, normalizer=normalizer)
-    run_seeds = list(seeds) if seeds is not None else episode_seeds(seed, n)
+    run_seeds = seeds if seeds is not None else iter_episode_seeds(seed, n)
     rule = rule_policy(session.db) if policy == "rule" else None  # the world's DB
-    episodes = []
-    for s in run_seeds:
-        act = rule or random_policy(derive_seed(s, "policy"), len(vocab))
-        episodes.append(run_episode(session, s, act))
-    return aggregate(episodes)
+    return aggregate(run_episode(session, s, rule or random_policy(derive_seed(s, "policy"),
+                                                                     len(vocab)))
+                     for s in run_seeds)
 
 
 def format_act(act: Mapping) -> str:
@@ -436,7 +472,8 @@ def format_dialogue(log: Sequence[Mapping]) -> list[str]:
 
 
 __all__ = [
-    "SUCCESS_CRITERIA", "DialogueSession", "EpisodeMetrics", "SessionConfig", "aggregate",
-    "derive_seed", "entry_well_formed", "episode_seeds", "format_act", "format_dialogue", "random_policy",
-    "rule_policy", "run_episode", "simulate", "well_formed",
+    "SUCCESS_CRITERIA", "DialogueSession", "EpisodeMetrics", "RunningMetrics", "SessionConfig",
+    "aggregate", "derive_seed", "entry_well_formed", "episode_seeds", "format_act",
+    "format_dialogue", "iter_episode_seeds", "random_policy", "rule_policy", "run_episode",
+    "simulate", "well_formed",
 ]
