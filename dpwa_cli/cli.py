@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import json
+import threading
 from enum import Enum
 from pathlib import Path
 from typing import Annotated
@@ -224,6 +225,9 @@ def _print_split_metrics(result: dict) -> None:
 
 # --- simulation -------------------------------------------------------------------------------
 
+#: the longest --turn-timeout: the most seconds a thread's wait takes
+TURN_TIMEOUT_MAX = threading.TIMEOUT_MAX
+
 def _resources(db: Path, vocab: Path, goal_model: Path | None, goal_split: Path | None,
                world: str | None = None):
     from dpwa_cli.sim.env import SimResources
@@ -248,7 +252,7 @@ def simulate(
         metavar="DIR", help="Directory put first on sys.path to import --agent's module "
                             "(repeatable: all are added, the first given first).")] = None,
     turn_timeout: Annotated[float, typer.Option(
-        min=0, help="Seconds an --agent has for each reset()/respond() call before the run "
+        min=0, max=TURN_TIMEOUT_MAX, help="Seconds an --agent has for each reset()/respond() call before the run "
                     "stops with an error naming the dialogue and turn (0: no limit).")] = 5.0,
     world: WorldOpt = None,
     dialogues: Annotated[int, typer.Option(min=1)] = 1000,
@@ -579,7 +583,8 @@ def reward_model_path(reward: RewardModelName | str, models_dir: Path) -> Path:
 def reward_score(
     reward: Annotated[RewardModelName, typer.Option(help="Reward model.")] = RewardModelName.gan_vae,
     split: Annotated[Split, typer.Option(help="Table to score.")] = Split.val,
-    seed: Annotated[int, typer.Option(help="Seed of the swapped actions and generator.")] = 0,
+    seed: Annotated[int, typer.Option(
+        min=0, help="Seed of the swapped actions and generator (numpy's: non-negative).")] = 0,
     tables_dir: Annotated[Path, typer.Option(
         "--tables", help="Action-labelled tables.")] = LAYOUT.vocab_dir,
     models_dir: Annotated[Path, typer.Option(

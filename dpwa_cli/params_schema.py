@@ -51,13 +51,30 @@ def _got(v: Any) -> str:
     return shown(v)
 
 
+# ------------------------------------------------------------------ what the consumers take
+#: the largest count any consumer holds: numpy's and torch's sizes and frame counters are 64-bit
+#: signed integers, as are the compiled kernel's Py_ssize_t / long long arguments
+INT64_MAX = 2**63 - 1
+#: the largest seed: torch's ``manual_seed`` (global and per Generator) takes at most 2**64 - 1
+#: (numpy's SeedSequence and ``random.Random`` take any non-negative integer)
+SEED_MAX = 2**64 - 1
+#: how far past ``base.seed`` a stage seeds torch: the reward GAN's evaluation and validation
+#: generators are seeded with base.seed + 1 and + 2 (reward/gan.py)
+BASE_SEED_OFFSET = 2
+#: the largest thread count: ``torch.set_num_threads`` takes a C int
+THREADS_MAX = 2**31 - 1
+_COUNT_CAP = (INT64_MAX, "counts are 64-bit integers in numpy and torch")
+
+
 @dataclass(frozen=True)
 class Int:
-    """An integer (not a bool, not a string) in [lo, hi]."""
+    """An integer (not a bool, not a string) in [lo, hi], and at most ``cap`` (what the value's
+    consumer takes, and why: by default a 64-bit count)."""
 
     lo: int | None = None
     hi: int | None = None
     nullable: bool = False
+    cap: tuple[int, str] = _COUNT_CAP
 
     def check(self, v: Any) -> str | None:
         if v is None and self.nullable:
@@ -65,6 +82,9 @@ class Int:
         if not _is_int(v) or (self.lo is not None and v < self.lo) or (
                 self.hi is not None and v > self.hi):
             return f"expected {self.describe()}, got {_got(v)}"
+        top, why = self.cap
+        if v > top:
+            return f"expected {self.describe()} of at most {top} ({why}), got {_got(v)}"
         return None
 
     def describe(self) -> str:
@@ -154,14 +174,19 @@ class Subset:
 
 @dataclass(frozen=True)
 class Seeds:
-    """``train.seeds``: a positive count n (seeds 0..n-1) or a non-empty list of distinct seeds."""
+    """``train.seeds``: a positive count n (seeds 0..n-1) or a non-empty list of distinct seeds,
+    each a torch seed (at most :data:`SEED_MAX`)."""
 
     def check(self, v: Any) -> str | None:
         if _is_int(v) and v >= 1:
-            return None
+            top, why = _COUNT_CAP
+            return None if v <= top else f"expected a count of at most {top} ({why}), got {v}"
         if isinstance(v, list) and v and all(_is_int(s) and s >= 0 for s in v) \
                 and len(set(v)) == len(v):
-            return None
+            big = [s for s in v if s > SEED_MAX]
+            return None if not big else (
+                f"seed {big[0]}: expected at most {SEED_MAX} (torch's manual_seed takes at most "
+                "2**64 - 1)")
         return "expected a positive count or a non-empty list of distinct non-negative " \
                f"integers, got {_got(v)}"
 
@@ -182,6 +207,10 @@ class SplitMaps:
 
 POS = Int(1)
 NONNEG = Int(0)
+#: base.seed: a torch seed after the largest offset a stage adds to it
+BASE_SEED = Int(0, cap=(SEED_MAX - BASE_SEED_OFFSET, "torch's manual_seed takes at most "
+                        f"2**64 - 1 and the reward GAN adds {BASE_SEED_OFFSET}"))
+THREADS = Int(1, cap=(THREADS_MAX, "torch.set_num_threads takes a C int"))
 RATE = Num(0, None, lo_open=True)  # learning rates, temperatures, clips: > 0
 PROB = Num(0, 1)
 DECAY = Num(0, 1, lo_open=True)  # multiplicative decays: (0, 1]
@@ -190,7 +219,7 @@ DOMAIN_LIST = Subset(DOMAINS, "goal domain")
 
 #: params.yaml's groups: key -> a check, or a nested group (a dict)
 SCHEMA: dict[str, Any] = {
-    "base": {"seed": NONNEG, "profile": Text()},
+    "base": {"seed": BASE_SEED, "profile": Text()},
     "data": {"source": Choice(("mirror", "url")), "mirror_dir": Text(), "split_map": Text(),
              "split_maps": SplitMaps()},
     "vocab": {"size": POS, "recipe": Choice(("reference", "frequency")),
@@ -207,7 +236,7 @@ SCHEMA: dict[str, Any] = {
                "g_loss": Choice(("nonsaturating", "paper")), "wgan": Bool(), "wgan_clip": RATE,
                "n_eval_generated": POS, "report_domains": Subset(DOMAINS, "goal domain", 0)},
     "pretrain": {"policy": {"hidden": POS, "lr": RATE, "batch_size": POS, "epochs": POS,
-                            "patience": POS, "max_grad_norm": RATE, "threads": POS},
+                            "patience": POS, "max_grad_norm": RATE, "threads": THREADS},
                  "eval_dialogues": POS},
     "train": {"seeds": Seeds(), "frames": POS, "eval_every": POS, "eval_episodes": POS,
               "success_criterion": Choice(("success", "complete")),
@@ -224,7 +253,7 @@ SCHEMA: dict[str, Any] = {
             "train_iterations": POS, "target_update_every": POS,
             "loss": Choice(("mse", "huber")), "huber_delta": RATE, "expert_share": PROB,
             "expert_decay_frames": POS, "human_turn_reward": ANY, "human_final_reward": ANY,
-            "threads": POS},
+            "threads": THREADS},
 }
 #: PPO's own keys (agents.ppo.PPOConfig)
 _PPO = {"hidden": POS, "actor_lr": RATE, "critic_lr": RATE, "lr_decay_step": POS,
@@ -233,7 +262,7 @@ _PPO = {"hidden": POS, "actor_lr": RATE, "critic_lr": RATE, "lr_decay_step": POS
         "entropy_coef": Num(0), "max_grad_norm": RATE, "critic_warmup_episodes": NONNEG,
         "learned_baseline": Bool(), "baseline_window": POS,
         "teacher_forcing_every": NONNEG, "teacher_forcing_steps": POS,
-        "teacher_forcing_batch": POS, "threads": POS}
+        "teacher_forcing_batch": POS, "threads": THREADS}
 #: the GAIL/AIRL adversary's keys (agents.adversarial.AdversaryConfig; gamma and threads are
 #: PPO's), in the same groups: the ppo group's apply to both adversaries, gail/airl's to one
 _ADVERSARY = {"gail_reward": Choice(("log_d", "d")), "disc_hidden": POS, "airl_hidden": POS,

@@ -48,6 +48,8 @@ BAD = {
                                            "integer, got 0"),
     "epsilon rising": ("dqn.epsilon_end", 1.0, "params.yaml: dqn.epsilon_end: expected at most "
                                                "dqn.epsilon_start"),
+    "a seed past torch's": ("base.seed", 2**64, "params.yaml: base.seed: expected a "
+                            "non-negative integer of at most 18446744073709551613"),
 }
 
 

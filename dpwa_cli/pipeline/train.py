@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from dpwa_cli import metrics, params
+from dpwa_cli import metrics, params, params_schema
 from dpwa_cli.agents import registry
 from dpwa_cli.configs import from_mapping
 from dpwa_cli.errors import DpwaError, shown
@@ -129,6 +129,7 @@ def seeds_from(p: dict, override: str | None = None) -> list[int]:
         if not raw or min(raw) < 0 or len(set(raw)) != len(raw):
             raise DpwaError(f"--seeds {shown(override)}: expected distinct non-negative integers, "
                             "comma-separated (e.g. 0,1,2)")
+        params_schema.check("train.seeds", raw, f"--seeds {shown(override)}")  # torch's range
     if isinstance(raw, int) and not isinstance(raw, bool):
         raw = list(range(raw))
     if not isinstance(raw, list) or not raw or not all(isinstance(s, int) for s in raw):

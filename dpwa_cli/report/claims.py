@@ -19,7 +19,6 @@ A pair without values is "not run"; one with fewer than two seeds is "too few se
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -27,6 +26,8 @@ from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
+from dpwa_cli import json_files
+from dpwa_cli.errors import DpwaError, shown
 from dpwa_cli.report.stats import Welch, welch
 from dpwa_cli.report.tables import EVAL_FILE, markdown_table
 from dpwa_cli.report.worlds import judge_pair
@@ -345,11 +346,40 @@ def claims_section(samples: Mapping[str, Mapping[str, Sequence[float]]],
 
 def rederive(seeds_dir: Path, names: Mapping[str, str] | None = None) -> str:
     """The Claims section again from ``reports/seeds/`` alone (each pair's per-seed values and
-    stored summary): what a reader can re-derive from the committed files."""
+    stored summary): what a reader can re-derive from the committed files. A damaged file is one
+    DpwaError naming it and what it should hold."""
     values, summaries = {}, {}
     for path in sorted(Path(seeds_dir).glob("*.json")):
-        data = json.loads(path.read_text())
-        if isinstance(summary := data.pop("summary", None), Mapping):
+        data = _seed_file(path)
+        if (summary := data.pop("summary", None)) is not None:
             summaries[path.stem] = (float(summary["mean"]), float(summary["std"]))
         values[path.stem] = data
     return claims_section(samples_of(values), names, summaries=summaries)
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _seed_file(path: Path) -> dict:
+    """One ``reports/seeds/<pair>.json``: measure -> {seed: value}, and an optional summary
+    {mean, std}; DpwaError naming ``path`` and the first entry that is not so."""
+    data = json_files.read(path, "per-seed values file")
+    if not isinstance(data, dict):
+        raise DpwaError(f"{path}: expected an object of measure -> {{seed: value}}, got "
+                        f"{type(data).__name__}")
+    for measure, seeds in data.items():
+        if measure == "summary":
+            if not (isinstance(seeds, Mapping) and all(_number(seeds.get(k))
+                                                       for k in ("mean", "std"))):
+                raise DpwaError(f"{path}: summary: expected {{mean: number, std: number}}, got "
+                                f"{shown(seeds)}")
+            continue
+        if not isinstance(seeds, Mapping):
+            raise DpwaError(f"{path}: {measure}: expected an object of seed -> value, got "
+                            f"{shown(seeds)}")
+        for seed, v in seeds.items():
+            if not (seed.isdigit() and _number(v)):
+                raise DpwaError(f"{path}: {measure}.{seed}: expected a seed number -> a finite "
+                                f"number, got {shown(seed)}: {shown(v)}")
+    return data
