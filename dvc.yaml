@@ -300,7 +300,7 @@ stages:
   report:
     cmd: >-
       python -m stages.report --metrics-dir metrics --policy-dir models/policy
-      --judges reports/judges.json --out reports
+      --judges reports/judges.json --warm-start models/pretrain/policy.pt --out reports
     deps:
       - stages/report.py
       - metrics/params.json   # the params stage passed
@@ -311,7 +311,9 @@ stages:
       - metrics/data.json
       - metrics/pretrain.json
       - metrics/transfer.json
-      - models/policy           # the learning curves of every train@* stage
+      - models/policy           # the learning curves of every train@* stage (and the best
+                                # checkpoints whose hash a judge entry must match)
+      - models/pretrain/policy.pt   # the warm start, whose hash its judge entries must match
       - reports/judges.json     # the external judges' results (tools/judge.py). DVC refuses a
                                 # missing dependency, so the file is committed to git and always
                                 # present: `{}` when nothing is judged (its table columns say so);

@@ -23,8 +23,9 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from dpwa_cli.digests import MODEL_HASH, file_sha256
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.layout import SEED_DIR_NAME, WARM_START, Layout
+from dpwa_cli.layout import RULE_AGENT, SEED_DIR_NAME, WARM_START, Layout, judged_model
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_PEER = REPO_ROOT.parent / "shared" / "peer"
@@ -81,10 +82,31 @@ def run_judge(judge_name: str, agent: str, *, root: Path = REPO_ROOT, dialogues:
     """Play ``agent`` (see :func:`agent_spec`) under one judge; its metrics as a dict."""
     judge = get_judge(judge_name)
     spec, env_extra = agent_spec(agent, Path(root))
+    model_hash = current_hash(agent, Path(root))  # before playing: the file the judge loads
     result = run_harness(judge_name, spec.format(world=judge.world), REPO_ROOT,
                          {**env_extra, "DPWA_WORLD": judge.world, "PYTHONPATH": str(REPO_ROOT)},
                          dialogues=dialogues, seed=seed, peer_dir=peer_dir, timeout=timeout)
-    return {"judge": judge_name, "agent": agent, "world": judge.world, **result}
+    return {"judge": judge_name, "agent": agent, "world": judge.world, **result,
+            **({MODEL_HASH: model_hash} if model_hash is not None else {})}
+
+
+def current_hash(agent: str, root: Path) -> str | None:
+    """The content hash of the model ``agent`` names in the project at ``root`` now (None: the
+    rule policy, which has no model, or no such file)."""
+    model = judged_model(agent, root)
+    return file_sha256(model) if model is not None else None
+
+
+def is_current(entry: object, agent: str, root: Path, dialogues: int, seed: int) -> bool:
+    """Whether a judge entry already scores what a run would: the same dialogues and seed, and
+    the model's hash as it is now (the rule policy, having no model, by the settings alone)."""
+    if not isinstance(entry, dict) or (entry.get("dialogues"), entry.get("seed")) != (
+            dialogues, seed):
+        return False
+    if agent == RULE_AGENT:
+        return True
+    now = current_hash(agent, root)
+    return now is not None and entry.get(MODEL_HASH) == now
 
 
 def run_harness(judge_name: str, spec: str, agent_path: Path, env_extra: dict[str, str], *,
@@ -120,16 +142,23 @@ def run_harness(judge_name: str, spec: str, agent_path: Path, env_extra: dict[st
     raise DpwaError(f"judge {judge_name} on {spec}: no JSON result in the harness output")
 
 
+def load_judges(path: Path) -> dict:
+    """The judge file ``path`` as agent -> judge -> entry ({} when it does not exist yet)."""
+    from dpwa_cli import json_files
+
+    if not Path(path).exists():
+        return {}
+    data = json_files.read(path, "judge results file")
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise DpwaError(f"{path}: expected a JSON object of agent -> judge -> metrics")
+    return data
+
+
 def merge_results(path: Path, results: list[dict]) -> dict:
     """Add ``results`` to the judge file ``path`` (keyed by agent, then judge); written atomically."""
-    from dpwa_cli import json_files
     from dpwa_cli.atomic import write_text
 
-    data: dict = {}
-    if path.exists():
-        data = json_files.read(path, "judge results file")
-        if not isinstance(data, dict):
-            raise DpwaError(f"{path}: expected a JSON object of agent -> judge -> metrics")
+    data = load_judges(path)
     for r in results:
         data.setdefault(r["agent"], {})[r["judge"]] = r
     write_text(path, json.dumps(data, indent=1, sort_keys=True) + "\n")

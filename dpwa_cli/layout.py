@@ -208,6 +208,8 @@ BASELINES = ("rule", "random", "supervised-warmup")
 
 #: the warm start's name where an agent is named (``dpwa_cli.agents.load``, the judges)
 WARM_START = "warm-start"
+#: the rule policy's name there: code, so no model file to hash
+RULE_AGENT = "rule"
 
 
 # ----------------------------------------------------------- file names inside the outputs
@@ -429,6 +431,17 @@ class Layout:
     def adhoc_dir(self) -> Path:
         """Where ``dpwa train`` with explicit seeds/frames trains, outside every DVC output."""
         return self.root / "runs" / "adhoc"
+
+
+def judged_model(agent: str, root: Path) -> Path | None:
+    """The model file a judge agent name plays in the project at ``root`` (``tools/judge.py``,
+    ``reports/judges.json``): the warm start for :data:`WARM_START`, a training output's best
+    checkpoint for ``models/policy/<pair>/seed<k>``, the file itself for a policy ``.pt`` path;
+    None for the rule policy, which has no model."""
+    if agent == RULE_AGENT:
+        return None
+    path = Layout(root).warm_start if agent == WARM_START else Path(root) / agent
+    return path / BEST_FILE if path.is_dir() else path
 
 
 def find_project(start: str | Path) -> Path | None:

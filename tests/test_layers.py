@@ -14,7 +14,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "dpwa_cli"
 
 #: foundations: small modules with no domain knowledge; everyone may import them
 BASE = {"errors", "atomic", "json_files", "torch_files", "configs", "layout", "metrics",
-        "seeding", "curves", "checkpoints"}
+        "seeding", "curves", "checkpoints", "digests"}
 #: folder (or top-level module) -> the dpwa_cli folders/modules it may import besides BASE
 ALLOWED = {
     "multiwoz": set(),

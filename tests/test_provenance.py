@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from dpwa_cli.digests import file_sha256
 from dpwa_cli.pipeline import report
 from dpwa_cli.report import claims, provenance, tables
 from tests.helpers import committed
@@ -51,9 +52,14 @@ def _project(tmp_path: Path) -> tuple[Path, Path, Path, Path]:
         "fetch": {"cmd": "python -m stages.fetch", "outs": [{"path": "data/raw", "md5": "ab"}]},
         "report": {"cmd": "python -m stages.report"}}}, sort_keys=False))
     (tmp_path / "reports").mkdir()
+    hashes = {}
+    for s in (0, 1):  # the judged models: each seed's best checkpoint
+        (policy_dir / f"dqn-human/seed{s}/best.pt").write_bytes(b"policy %d" % s)
+        hashes[s] = file_sha256(policy_dir / f"dqn-human/seed{s}/best.pt")
     (tmp_path / "reports" / "judges.json").write_text(json.dumps({
-        f"models/policy/dqn-human/seed{s}": {"convlab1": {"complete": 0.5 + 0.1 * s},
-                                              "convlab2": {"success": 0.4 + 0.1 * s}}
+        f"models/policy/dqn-human/seed{s}": {
+            "convlab1": {"complete": 0.5 + 0.1 * s, "model_sha256": hashes[s]},
+            "convlab2": {"success": 0.4 + 0.1 * s, "model_sha256": hashes[s]}}
         for s in (0, 1)}))
     return metrics_dir, policy_dir, params, lock
 

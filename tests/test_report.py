@@ -16,6 +16,7 @@ import pytest
 import yaml
 from rich.console import Console
 
+from dpwa_cli.digests import file_sha256
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.pipeline import report
 from dpwa_cli.report import aggregate, paper, tables
@@ -458,8 +459,11 @@ def test_stage_reads_judges_and_reports_claims_and_monitor_correlation(tmp_path)
     metrics_dir, policy_dir = write_inputs(tmp_path)
     out = tmp_path / "reports"
     out.mkdir()
+    best = policy_dir / "dqn-human/seed0/best.pt"
+    best.write_bytes(b"the judged policy")
     (out / "judges.json").write_text(json.dumps(
-        {"models/policy/dqn-human/seed0": {"convlab1": {"complete": 0.4, "success": 0.3}}}))
+        {"models/policy/dqn-human/seed0": {"convlab1": {"complete": 0.4, "success": 0.3,
+                                                        "model_sha256": file_sha256(best)}}}))
     report.run({"data": {"split_map": "mirror"}, "train": {"eval_every": 1000}}, metrics_dir,
                policy_dir, out, "r")
     md = (out / "results.md").read_text()

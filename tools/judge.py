@@ -5,8 +5,10 @@ and evaluator, and ConvLab-2's.
         --agent models/policy/ppo-human/seed0 --judge convlab1 --judge convlab2 \\
         --dialogues 500 --seed 20200202 --out reports/judges.json
 
-Each (agent, judge) result is merged into ``--out`` (JSON: agent -> judge -> metrics), which
-``dpwa report`` shows as a column per judge. Without ``--out`` the results are printed as JSON.
+Each (agent, judge) result is merged into ``--out`` (JSON: agent -> judge -> metrics, with the
+content hash of the model judged), which the report shows as a column per judge for the models
+whose hash still matches. An entry already current (same dialogues and seed, same model hash) is
+skipped unless ``--force``. Without ``--out`` the results are printed as JSON.
 """
 
 from __future__ import annotations
@@ -17,7 +19,15 @@ import sys
 from pathlib import Path
 
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.judges import DEFAULT_PEER, JUDGES, REPO_ROOT, merge_results, run_judge
+from dpwa_cli.judges import (
+    DEFAULT_PEER,
+    JUDGES,
+    REPO_ROOT,
+    is_current,
+    load_judges,
+    merge_results,
+    run_judge,
+)
 from dpwa_cli.layout import SEED_DIR_NAME, WARM_START
 
 
@@ -32,17 +42,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--peer", type=Path, default=DEFAULT_PEER)
     ap.add_argument("--root", type=Path, default=REPO_ROOT, help="the project root")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--force", action="store_true", help="re-judge entries already current")
     args = ap.parse_args(argv)
     try:
         results = []
+        done = load_judges(args.out) if args.out is not None else {}
         for agent in args.agent:
             for judge in args.judge or sorted(JUDGES):
+                if not args.force and is_current((done.get(agent) or {}).get(judge), agent,
+                                                 args.root, args.dialogues, args.seed):
+                    print(f"{agent:40s} {judge:9s} current (same model, dialogues and seed): "
+                          "skipped", file=sys.stderr)
+                    continue
                 r = run_judge(judge, agent, root=args.root, dialogues=args.dialogues,
                               seed=args.seed, peer_dir=args.peer)
                 print(f"{agent:40s} {judge:9s} complete {r['complete']:.3f} "
                       f"success {r['success']:.3f}", file=sys.stderr)
                 results.append(r)
-        if args.out is not None:
+        if args.out is not None and results:
             merge_results(args.out, results)
         else:
             print(json.dumps(results, indent=1))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -9,15 +10,18 @@ import pandas as pd
 from rich.table import Table
 
 from dpwa_cli import metrics, params
-from dpwa_cli.atomic import atomic_path, write_text
+from dpwa_cli.atomic import atomic_path
+from dpwa_cli.digests import file_sha256
 from dpwa_cli.errors import DpwaError, shown
 from dpwa_cli.layout import (
     BASELINES,
+    BEST_FILE,
     DATA_METRICS_FILE,
     EVAL_DIR,
     FIGURES_DIR,
     HEADLINE_DIR,
     JUDGES_FILE,
+    NAMED,
     PRETRAIN_METRICS_FILE,
     REPORT_CURVES_DIR,
     REPORT_METRICS_FILE,
@@ -26,7 +30,10 @@ from dpwa_cli.layout import (
     RUN_DIR,
     SEEDS_DIR,
     TRANSFER_METRICS_FILE,
+    WARM_START,
     json_file,
+    named,
+    seed_dir_name,
     tsv_file,
 )
 from dpwa_cli.report import (
@@ -55,13 +62,19 @@ def context(p: dict, git_rev: str) -> tables.ReportContext:
 
 def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
         judges_path: Path | None = None, run_files: tuple[Path, Path | None] | None = None,
-        state: dict | None = None) -> dict:
+        state: dict | None = None, warm_start: Path | None = None) -> dict:
     """Read every input first, then write results.md, figures/, curves/, metrics.json (every
     summary number), the headline metrics directory (one small file per pair and reward),
     seeds/ (every per-seed value the Claims test) and, given ``run_files`` (the run's
     params.yaml and dvc.lock), run/ (provenance.py).
 
-    ``judges_path`` (default: the judges' file in ``out``, optional): the external judges' results;
+    ``out`` is written whole or not at all: everything is built in a scratch copy of it (what
+    the report does not write, such as the judges' file, copied over) that replaces ``out`` in
+    one step, so a report killed half-way leaves the previous one as it was.
+
+    ``judges_path`` (default: the judges' file in ``out``, optional): the external judges'
+    results, of which only the entries scoring this run's models count (their model hash: a
+    seed's best checkpoint under ``policy_dir``, ``warm_start`` for the warm start's);
     ``state``: provenance.git_state of the checkout (default: ``git_rev``, dirty unknown)."""
     ctx = context(p, git_rev)
     monitor_model = params.get(p, "train.monitor_reward", default="gan-vae-full",
@@ -74,44 +87,80 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
     seed_curves = evaluated_curves(p, evals, metrics_dir / EVAL_DIR, policy_dir)
     curves = {pair: aggregate.aggregate_curves(c, f"{Path(policy_dir) / pair}")
               for pair, c in seed_curves.items()}
-    judges = worlds.load_judges(judges_path if judges_path is not None else out / JUDGES_FILE)
+    judged = worlds.load_judges(judges_path if judges_path is not None else out / JUDGES_FILE)
+    judges = worlds.current_judges(judged, judged_hashes(judged, policy_dir, warm_start))
     correlations = monitor.monitor_correlations(seed_curves)
     ctx = replace(ctx, flags=flags.flags_of(curves))
     per_seed = claims.seed_values(evals, judges, seed_curves)
-    with atomic_path(out / FIGURES_DIR) as tmp:
-        figs = figures.write_figures(tmp, curves, evals, reward, monitor_model)
-    with atomic_path(out / REPORT_CURVES_DIR) as tmp:
-        tmp.mkdir()
+    with atomic_path(out) as tmp:
+        _carry_over(Path(out), tmp)
+        figs = figures.write_figures(tmp / FIGURES_DIR, curves, evals, reward, monitor_model)
+        (tmp / REPORT_CURVES_DIR).mkdir()
         for pair, curve in curves.items():
-            aggregate.write_curve_tsv(tmp / tsv_file(pair), curve)
-    write_text(out / RESULTS_FILE,
-               results.results_markdown(evals, reward, data, figs, list(curves), ctx, judges,
-                                        correlations, monitor_model, pretrain, transfer,
-                                        per_seed))
-    summary = results.summary_metrics(evals, reward, data)
-    metrics.write(out / REPORT_METRICS_FILE, summary)
-    with atomic_path(out / HEADLINE_DIR) as tmp:
-        tmp.mkdir()
+            aggregate.write_curve_tsv(tmp / REPORT_CURVES_DIR / tsv_file(pair), curve)
+        (tmp / RESULTS_FILE).write_text(
+            results.results_markdown(evals, reward, data, figs, list(curves), ctx, judges,
+                                     correlations, monitor_model, pretrain, transfer, per_seed))
+        summary = results.summary_metrics(evals, reward, data)
+        metrics.write(tmp / REPORT_METRICS_FILE, summary)
+        (tmp / HEADLINE_DIR).mkdir()
         for name, row in results.headline_files(evals, reward).items():
-            metrics.write(tmp / json_file(name), row)
-    with atomic_path(out / SEEDS_DIR) as tmp:
-        tmp.mkdir()
+            metrics.write(tmp / HEADLINE_DIR / json_file(name), row)
+        (tmp / SEEDS_DIR).mkdir()
         summaries = claims.summaries_of(evals)
         for pair, measures in per_seed.items():
             summary_of = summaries.get(pair)
-            metrics.write(tmp / json_file(pair), {
+            metrics.write(tmp / SEEDS_DIR / json_file(pair), {
                 **measures, **({"summary": {"mean": summary_of[0], "std": summary_of[1]}}
                                if summary_of else {})})
-    if run_files is not None:
-        provenance.write_run(out / RUN_DIR, *run_files,
-                             state if state is not None else {"revision": git_rev, "dirty": None})
+        if run_files is not None:
+            provenance.write_run(tmp / RUN_DIR, *run_files,
+                                 state if state is not None else {"revision": git_rev,
+                                                                  "dirty": None})
     return summary
+
+
+#: what the report writes inside reports/ (everything else there is carried over untouched)
+REPORT_OUTPUTS = (RESULTS_FILE, FIGURES_DIR, REPORT_CURVES_DIR, REPORT_METRICS_FILE,
+                  HEADLINE_DIR, SEEDS_DIR, RUN_DIR)
+
+
+def _carry_over(out: Path, tmp: Path) -> None:
+    """``tmp`` made as the report's scratch copy of ``out``: every entry of ``out`` the report
+    does not write (the judges' file, a reader's notes) copied in, with its bytes and times."""
+    tmp.mkdir()
+    if not out.is_dir():
+        return
+    for entry in sorted(out.iterdir()):
+        if entry.name in REPORT_OUTPUTS:  # a previous run's record goes with its report
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.copytree(entry, tmp / entry.name, symlinks=True)
+        else:
+            shutil.copy2(entry, tmp / entry.name, follow_symlinks=False)
+
+
+def judged_hashes(judges: dict, policy_dir: Path, warm_start: Path | None
+                  ) -> dict[str, str | None]:
+    """agent -> the content hash of the model it names, as this report reads it: a training
+    output's best checkpoint under ``policy_dir``, the warm start's file (None: unknown, or no
+    such file; the rule policy needs none)."""
+    out: dict[str, str | None] = {}
+    for agent in judges:
+        pair, seed = worlds.judge_pair(agent)
+        if seed is not None:
+            path = Path(policy_dir) / pair / seed_dir_name(seed) / BEST_FILE
+        else:
+            path = warm_start if agent == WARM_START else None
+        out[agent] = file_sha256(path) if path is not None else None
+    return out
 
 
 def evaluated_curves(p: dict, evals: dict, eval_dir: Path, policy_dir: Path
                      ) -> dict[str, dict[int, pd.DataFrame]]:
     """pair -> {seed: curve} for exactly the seeds each evaluated pair's eval file names (stale
-    seed folders are never read), each curve as long as its trained budget makes it."""
+    seed folders are never read), each curve as long as its trained budget makes it and ending
+    at that budget (a curve of another run's budget is refused, naming it)."""
     out = {}
     for name, entry in evals.items():
         if name in BASELINES:
@@ -126,7 +175,8 @@ def evaluated_curves(p: dict, evals: dict, eval_dir: Path, policy_dir: Path
         if not isinstance(frames, int) or isinstance(frames, bool) or frames < 0:
             raise DpwaError(f"{path}: 'frames' must be the trained budget, got {shown(frames)}")
         out[name] = aggregate.named_seed_curves(policy_dir, name, seeds,
-                                                frames // eval_every + 1)
+                                                frames // eval_every + 1, budget=frames,
+                                                budget_from=named(NAMED.eval_metrics(name)))
     return out
 
 

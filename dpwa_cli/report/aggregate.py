@@ -141,10 +141,12 @@ def seed_curves(policy_dir: str | Path, pair: str) -> dict[int, pd.DataFrame]:
 
 
 def named_seed_curves(policy_dir: str | Path, pair: str, seeds: Sequence[int],
-                      min_rows: int) -> dict[int, pd.DataFrame]:
+                      min_rows: int, budget: int | None = None,
+                      budget_from: str = "its evaluation") -> dict[int, pd.DataFrame]:
     """The curves of exactly ``seeds`` of ``pair`` (a seed folder not named is never read); a
-    missing curve, or one with fewer than ``min_rows`` evaluations (cut short), is a DpwaError
-    naming the file."""
+    missing curve, one with fewer than ``min_rows`` evaluations (cut short), or one whose last
+    evaluation is not at ``budget`` frames (the trained budget ``budget_from`` names: a curve of
+    another run) is a DpwaError naming the file."""
     out = {}
     for seed in seeds:
         path = Path(policy_dir) / pair / seed_dir_name(seed) / CURVE_FILE
@@ -153,6 +155,11 @@ def named_seed_curves(policy_dir: str | Path, pair: str, seeds: Sequence[int],
             raise DpwaError(f"{path}: {len(curve)} evaluation{'s' * (len(curve) != 1)}, expected "
                             f"at least {min_rows} (one per train.eval_every frames of the "
                             "trained budget, and frame 0): a short curve")
+        last = int(curve["frames"].max())
+        if budget is not None and last != budget:
+            raise DpwaError(f"{path}: evaluations up to {last:,} frames, expected the trained "
+                            f"budget of {budget:,} frames ({budget_from}): a curve of another "
+                            "budget")
         out[seed] = curve
     return out
 

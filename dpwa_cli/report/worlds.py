@@ -16,8 +16,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from dpwa_cli.digests import MODEL_HASH
 from dpwa_cli.errors import DpwaError
-from dpwa_cli.layout import NAMED, SEED_DIR_NAME, WARM_START, named
+from dpwa_cli.layout import NAMED, RULE_AGENT, SEED_DIR_NAME, WARM_START, named
 from dpwa_cli.report.aggregate import load_json_object
 from dpwa_cli.report.tables import (
     BASELINES,
@@ -66,6 +67,31 @@ def load_judges(path: str | Path) -> dict[str, dict[str, dict[str, Any]]]:
                     raise DpwaError(f"{path}: '{agent}'.'{judge}'.{key} must be a number or "
                                     f"null, got {v!r}")
     return data
+
+
+#: what a judge entry of another model is reduced to (:func:`current_judges`): no numbers
+STALE = {"stale": "its model_sha256 is not the hash of the model this report reads"}
+
+
+def current_judges(judges: Mapping[str, Mapping[str, Mapping]],
+                   hashes: Mapping[str, str | None]) -> dict[str, dict[str, Mapping]]:
+    """The judge entries that score the models this report reads: an entry is kept when its
+    ``model_sha256`` is ``hashes[agent]`` (the content hash of the agent's model now), and the
+    rule policy's always (code, no model); any other entry (another run's model, one judged
+    before hashes were recorded, an agent whose model is not found) becomes :data:`STALE`, so
+    its row shows "not judged" and no claim tests it."""
+    out: dict[str, dict[str, Mapping]] = {}
+    for agent, results in judges.items():
+        now = hashes.get(agent)
+        out[agent] = {judge: entry if agent == RULE_AGENT or (
+                          now is not None and entry.get(MODEL_HASH) == now) else STALE
+                      for judge, entry in results.items()}
+    return out
+
+
+def stale_count(judges: Mapping[str, Mapping[str, Mapping]]) -> int:
+    """How many (agent, judge) entries :func:`current_judges` left out."""
+    return sum(entry is STALE for results in judges.values() for entry in results.values())
 
 
 def judge_pair(agent: str) -> tuple[str, int | None]:
@@ -173,7 +199,11 @@ def worlds_table(evals: Mapping[str, Mapping], judges: Mapping[str, Mapping]) ->
                      "harnesses in `../shared/peer` running the paper's ConvLab-1 code and "
                      "ConvLab-2; mean ± std over the seeds judged (their count in brackets). "
                      "ConvLab-1's *complete* is what the paper reports as success, *strict* its "
-                     f"strict evaluator. \"{NOT_JUDGED}\": not judged. The judges draw their own "
+                     f"strict evaluator. \"{NOT_JUDGED}\": not judged, or judged on another "
+                     "model than this report's (an entry counts only where its `model_sha256` "
+                     "is the content hash of the model judged here; "
+                     f"{stale_count(judges)} such entr{'y' if stale_count(judges) == 1 else 'ies'}"
+                     " left out). The judges draw their own "
                      "goals over all domains, so the transfer pairs (trained and evaluated on Hotel "
                      "goals here) meet goals they never trained on.")
     else:
