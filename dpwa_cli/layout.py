@@ -105,7 +105,7 @@ def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool
         try:
             if key in first:
                 raise yaml.constructor.ConstructorError(
-                    None, None, f"{key!r} given twice (lines {first[key]} and {line})",
+                    None, None, f"{key!r} given twice (first on line {first[key]})",
                     key_node.start_mark)
         except TypeError:  # an unhashable key: the base constructor says so
             break
