@@ -106,12 +106,14 @@ def test_a_setting_its_config_has_not_is_refused() -> None:
 
 def test_the_params_stage_checks_the_pairs_table(tmp_path: Path) -> None:
     out = tmp_path / "params.json"
+    committed_params = tmp_path / "params.yaml"
+    committed_params.write_text(committed("params.yaml"), encoding="utf-8")
     bad = _table(tmp_path, _edit("algorithm: dqn, variant: dqn, title: DQN(Human)",
                                  "algorithm: dqnx, variant: dqn, title: DQN(Human)"))
     with pytest.raises(DpwaError, match="field algorithm: unknown algorithm 'dqnx'"):
-        params_stage.run(REPO / "params.yaml", out, bad)
+        params_stage.run(committed_params, out, bad)
     assert not out.exists()  # a refused table leaves no mark
-    params_stage.run(REPO / "params.yaml", out, REPO / "pairs.yaml")
+    params_stage.run(committed_params, out, _table(tmp_path, TABLE))
     assert out.exists()
 
 
