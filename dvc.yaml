@@ -12,9 +12,10 @@ stages:
   params:                   # the whole params.yaml checked first, so `dvc repro` refuses a bad
                             # value before any stage runs; the mark is the same bytes whenever
                             # the file is valid
-    cmd: python -m stages.params --params params.yaml --out metrics/params.json
+    cmd: python -m stages.params --params params.yaml --pairs pairs.yaml --out metrics/params.json
     deps:
       - params.yaml
+      - pairs.yaml          # its rows, checked whole (a bad row refused before any train@ runs)
       - stages/params.py
       - dpwa_cli/pipeline/params.py
       - dpwa_cli/params.py
@@ -319,7 +320,7 @@ stages:
   report:
     cmd: >-
       python -m stages.report --metrics-dir metrics --policy-dir models/policy
-      --judges reports/judges.json --out reports
+      --judges reports/judges.json --warm-start models/pretrain/policy.pt --out reports
     deps:
       - stages/report.py
       - metrics/params.json   # the params stage passed
@@ -331,7 +332,9 @@ stages:
       - metrics/data.json
       - metrics/pretrain.json
       - metrics/transfer.json
-      - models/policy           # the learning curves of every train@* stage
+      - models/policy           # the learning curves of every train@* stage (and the best
+                                # checkpoints whose hash a judge entry must match)
+      - models/pretrain/policy.pt   # the warm start, whose hash its judge entries must match
       - reports/judges.json     # the external judges' results (tools/judge.py). DVC refuses a
                                 # missing dependency, so the file is committed to git and always
                                 # present: `{}` when nothing is judged (its table columns say so);

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import json
+import threading
 from enum import Enum
 from pathlib import Path
 from typing import Annotated
@@ -21,16 +22,21 @@ from rich.console import Console
 from rich.measure import Measurement
 from rich.table import Table
 
-from dpwa_cli import params as params_io
 from dpwa_cli.errors import DpwaError, shown
-from dpwa_cli.layout import (
-    PAIR_ROWS,
-    REWARD_MODEL_FILE,
-    REWARD_MODELS,
-    Layout,
-    rel,
-    table_file,
-)
+
+try:  # the layout reads pairs.yaml, whose rows make the choices below: a bad table is one line
+    from dpwa_cli.layout import (
+        PAIR_ROWS,
+        REWARD_MODEL_FILE,
+        REWARD_MODELS,
+        Layout,
+        rel,
+        table_file,
+    )
+except DpwaError as exc:
+    raise SystemExit(f"error: {' '.join(str(exc).split())}") from None
+
+from dpwa_cli import params as params_io  # noqa: E402  (after the pairs table is known good)
 
 app = typer.Typer(help="Guided dialogue policy learning without adversarial learning in the loop.",
                   no_args_is_help=True, add_completion=True)
@@ -219,6 +225,9 @@ def _print_split_metrics(result: dict) -> None:
 
 # --- simulation -------------------------------------------------------------------------------
 
+#: the longest --turn-timeout: the most seconds a thread's wait takes
+TURN_TIMEOUT_MAX = threading.TIMEOUT_MAX
+
 def _resources(db: Path, vocab: Path, goal_model: Path | None, goal_split: Path | None,
                world: str | None = None):
     from dpwa_cli.sim.env import SimResources
@@ -243,7 +252,7 @@ def simulate(
         metavar="DIR", help="Directory put first on sys.path to import --agent's module "
                             "(repeatable: all are added, the first given first).")] = None,
     turn_timeout: Annotated[float, typer.Option(
-        min=0, help="Seconds an --agent has for each reset()/respond() call before the run "
+        min=0, max=TURN_TIMEOUT_MAX, help="Seconds an --agent has for each reset()/respond() call before the run "
                     "stops with an error naming the dialogue and turn (0: no limit).")] = 5.0,
     world: WorldOpt = None,
     dialogues: Annotated[int, typer.Option(min=1)] = 1000,
@@ -253,13 +262,15 @@ def simulate(
     goal_split: GoalSplitOpt = None,
 ) -> None:
     """Simulate dialogues of a system (rule, random, or any act-level agent) against the agenda
-    user; print the mean metrics."""
-    from rich.progress import track
+    user; print the mean metrics. Any number of dialogues runs in constant memory (each
+    dialogue's metrics are summed as it ends); Ctrl-C prints the means so far in one line and
+    exits 130."""
+    from rich.progress import Progress
 
     from dpwa_cli.sim.session import (
-        aggregate,
+        RunningMetrics,
         derive_seed,
-        episode_seeds,
+        iter_episode_seeds,
         random_policy,
         run_episode,
     )
@@ -268,23 +279,36 @@ def simulate(
     world_name = _value(world)
     res = _resources(db, vocab, goal_model, goal_split, world_name)
     session = res.session()
-    seeds = episode_seeds(seed, dialogues)
+    seeds = iter_episode_seeds(seed, dialogues)
     if agent is not None:
-        from dpwa_cli.sim.external import make_agent, play
+        from dpwa_cli.sim.external import make_agent, play_each
 
-        system = make_agent(agent, agent_path)
         label = agent
-        metrics = play(system, session, seeds, turn_timeout=turn_timeout or None,
-                       name=f"agent {agent}")
+        episodes = (m for _, m in play_each(make_agent(agent, agent_path), session, seeds,
+                                            turn_timeout=turn_timeout or None,
+                                            name=f"agent {agent}"))
     else:
         label = _value(policy)
         rule = make_rule(res.db) if label == "rule" else None
-        episodes = []
-        for s in track(seeds, description=f"simulate {label}", transient=True,
-                       disable=as_json, console=err_console):
-            act = rule or random_policy(derive_seed(s, "policy"), len(res.vocab))
-            episodes.append(run_episode(session, s, act))
-        metrics = aggregate(episodes)
+        episodes = (run_episode(session, s, rule or random_policy(derive_seed(s, "policy"),
+                                                                   len(res.vocab)))
+                    for s in seeds)
+    running = RunningMetrics()
+    try:
+        with Progress(console=err_console, transient=True, disable=as_json) as progress:
+            task = progress.add_task(f"simulate {label}", total=dialogues)
+            for m in episodes:
+                running.add(m)
+                progress.advance(task)
+    except KeyboardInterrupt:
+        done = running.result() if running.n else None
+        means = "" if done is None else (
+            f": success {done['success']:.4f}, complete {done['complete']:.4f}, turns "
+            f"{done['turns']:.2f}")
+        err_console.print(f"interrupted after {running.n:,} of {dialogues:,} dialogues{means}",
+                          highlight=False, soft_wrap=True)
+        raise typer.Exit(130) from None
+    metrics = running.result()
     result = {"policy": label, "world": world_name, "dialogues": dialogues, "seed": seed,
               **metrics}
     if as_json:
@@ -559,7 +583,8 @@ def reward_model_path(reward: RewardModelName | str, models_dir: Path) -> Path:
 def reward_score(
     reward: Annotated[RewardModelName, typer.Option(help="Reward model.")] = RewardModelName.gan_vae,
     split: Annotated[Split, typer.Option(help="Table to score.")] = Split.val,
-    seed: Annotated[int, typer.Option(help="Seed of the swapped actions and generator.")] = 0,
+    seed: Annotated[int, typer.Option(
+        min=0, help="Seed of the swapped actions and generator (numpy's: non-negative).")] = 0,
     tables_dir: Annotated[Path, typer.Option(
         "--tables", help="Action-labelled tables.")] = LAYOUT.vocab_dir,
     models_dir: Annotated[Path, typer.Option(
