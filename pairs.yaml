@@ -8,8 +8,9 @@
 #             transfer-agent-reward for the transfer study, paper §5.3)
 #   algorithm: the trainer and its params group (dqn | ppo)
 #   variant:  the params group a pair depends on besides its algorithm's: the algorithm's own, a
-#             group overlaying it key by key (gail, airl, supervised), or transfer (the transfer
-#             study's goal domains and frame budget)
+#             group overlaying it key by key (gail, airl, supervised; paper_code, which also sets
+#             its pairs' frame budget), or transfer (the transfer study's goal domains and frame
+#             budget)
 #   settings: the fields of the algorithm's config the pair fixes (none: the config's defaults)
 #   title:    the report's name for it
 #   inputs:   the two artifacts only this pair reads, dvc.yaml's dependencies:
@@ -47,6 +48,24 @@ pairs:
   wdqn-keep-gan-ae:
     {agent: wdqn-keep, reward: gan-ae, algorithm: dqn, variant: dqn, settings: {warm_start: keep},
      title: WDQN_keep(GAN-AE),
+     inputs: {reward: models/reward/gan-ae-full/model.pt, start: dpwa_cli/agents/networks.py}}
+  # the paper code's reading of WDQN (docs/paper-code.md §6.4): the expert memory is rule-policy
+  # episodes in the training world, not the corpus's human turns
+  wdqn-rule-human:
+    {agent: wdqn-rule, reward: human, algorithm: dqn, variant: paper_code,
+     settings: {warm_start: remove, expert_source: rule}, title: WDQN(Human) · rule experts,
+     inputs: {reward: dpwa_cli/multiwoz/evaluator.py, start: dpwa_cli/agents/networks.py}}
+  wdqn-rule-gan-ae:
+    {agent: wdqn-rule, reward: gan-ae, algorithm: dqn, variant: paper_code,
+     settings: {warm_start: remove, expert_source: rule}, title: WDQN(GAN-AE) · rule experts,
+     inputs: {reward: models/reward/gan-ae-full/model.pt, start: dpwa_cli/agents/networks.py}}
+  wdqn-keep-rule-human:
+    {agent: wdqn-keep-rule, reward: human, algorithm: dqn, variant: paper_code,
+     settings: {warm_start: keep, expert_source: rule}, title: WDQN_keep(Human) · rule experts,
+     inputs: {reward: dpwa_cli/multiwoz/evaluator.py, start: dpwa_cli/agents/networks.py}}
+  wdqn-keep-rule-gan-ae:
+    {agent: wdqn-keep-rule, reward: gan-ae, algorithm: dqn, variant: paper_code,
+     settings: {warm_start: keep, expert_source: rule}, title: WDQN_keep(GAN-AE) · rule experts,
      inputs: {reward: models/reward/gan-ae-full/model.pt, start: dpwa_cli/agents/networks.py}}
   ppo-human:
     {agent: ppo, reward: human, algorithm: ppo, variant: ppo, settings: {reward: env},

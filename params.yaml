@@ -103,8 +103,21 @@ dqn:                        # DQN / WDQN / WDQN-keep (ConvLab rule_dqn settings)
   loss: mse
   expert_share: 0.5         # WDQN: share of each batch from human transitions at the start ...
   expert_decay_frames: 50000  # ... decaying to 0 by this frame (WDQN-keep keeps the share)
+  expert_source: corpus     # the expert memory: corpus (the train table's human turns, the paper's
+                            #   text) | rule (rule-policy episodes in train.world, the paper's code)
+  rule_episodes: 1000       # episodes of the rule policy in the expert memory (the paper code's 1000)
+  expert_batching: mixed    # mixed (each transition from the expert memory with the share's
+                            #   probability) | separate (whole expert and own batches, the paper
+                            #   code's: one of each per step, 1:1 at share 0.5)
   human_turn_reward: -1.0
   human_final_reward: 80.0
+
+paper_code:                 # the paper code's reading of WDQN (docs/paper-code.md §6.4): the
+                            #   wdqn-rule and wdqn-keep-rule pairs (expert_source: rule); its keys
+                            #   overlay the dqn group's
+  frames: null              # frames per seed of those pairs (null: train.frames, the paper's budget)
+  expert_batching: separate # the paper code's batching: an expert batch and an own batch per step
+  target_update_every: 1000 # the paper code's rule_wdqn target period (its rule_dqn: 300)
 
 ppo:                        # PPO (ConvLab rule_ppo settings); gail/airl/supervised override below
   frames: null              # frames per seed for the whole PPO family (null: train.frames)

@@ -155,7 +155,7 @@ RUN_LOCK_FILE = "dvc.lock"
 PROVENANCE_FILE = "provenance.json"
 #: the report's figures (reports/figures/), by the paper's figure they redo
 FIGURE_FILES = {"fig1": "dqn_family.png", "fig2": "reward_during_training.png",
-                "fig3": "ppo_family.png", "fig4": "transfer.png"}
+                "fig3": "ppo_family.png", "fig4": "transfer.png", "q": "dqn_q_values.png"}
 
 
 def seed_dir_name(seed: int | str) -> str:

@@ -224,8 +224,12 @@ SCHEMA: dict[str, Any] = {
             "train_iterations": POS, "target_update_every": POS,
             "loss": Choice(("mse", "huber")), "huber_delta": RATE, "expert_share": PROB,
             "expert_decay_frames": POS, "human_turn_reward": ANY, "human_final_reward": ANY,
-            "threads": POS},
+            "expert_source": Choice(("corpus", "rule")), "rule_episodes": POS,
+            "expert_batching": Choice(("mixed", "separate")), "threads": POS},
 }
+# paper_code: the rule-expert pairs' frames per seed (null: train.frames), then dqn keys it overlays
+SCHEMA["paper_code"] = {"frames": Int(1, nullable=True),
+                        **{k: v for k, v in SCHEMA["dqn"].items() if k != "expert_source"}}
 #: PPO's own keys (agents.ppo.PPOConfig)
 _PPO = {"hidden": POS, "actor_lr": RATE, "critic_lr": RATE, "lr_decay_step": POS,
         "lr_decay": DECAY, "gamma": PROB, "gae_lambda": PROB, "batch_frames": POS, "epochs": POS,
@@ -253,14 +257,16 @@ PIPELINE_KEYS: tuple[str, ...] = (
     "data.split_maps", "vocab.size", "vocab.recipe", "vocab.counts", "goals.model",
     "autoencoder", "reward", "pretrain", "train.seeds", "train.frames", "train.eval_every",
     "train.eval_episodes", "train.world", "train.success_criterion", "train.monitor_reward",
-    "transfer", "evaluate", "dqn", "ppo", "gail", "airl", "supervised")
+    "transfer", "evaluate", "dqn", "paper_code", "ppo", "gail", "airl", "supervised")
 
 #: keys a user might expect to set that the pipeline sets itself, with where to set them instead
 SET_ELSEWHERE = {
-    **{f"{g}.{k}": v for g in ("dqn", "ppo", "gail", "airl", "supervised")
+    **{f"{g}.{k}": v for g in ("dqn", "paper_code", "ppo", "gail", "airl", "supervised")
        for k, v in (("max_frames", "train.frames"), ("eval_every", "train.eval_every"),
                     ("eval_episodes", "train.eval_episodes"))},
     "dqn.warm_start": "the agent name (dqn, wdqn, wdqn-keep)",
+    "paper_code.warm_start": "the agent name (wdqn-rule, wdqn-keep-rule)",
+    "paper_code.expert_source": "the agent name (wdqn-rule, wdqn-keep-rule: rule)",
     **{f"{g}.{k}": "the agent name" for g in ("ppo", "gail", "airl", "supervised")
        for k in ("reward", "rl_updates")},
     "autoencoder.kind": "the stage name (autoencoder@vae|ae)", "autoencoder.seed": "base.seed",

@@ -173,7 +173,10 @@ def test_every_paper_claim_is_listed_with_its_pairs():
         ("gail-adv", "ppo-gan-vae"), ("gail-adv", "ppo-human"),
         ("airl-adv", "ppo-gan-vae"), ("airl-adv", "ppo-human")]
     assert ("transfer-dqn-gan-vae-nohotel-nodomain", ">", "transfer-dqn-human") in listed
-    assert len(claims.CLAIMS) == 10
+    # WDQN > WDQN-keep under both readings: the paper's text (corpus) and its code (rule experts)
+    assert ("wdqn-rule-human", ">", "wdqn-keep-rule-human") in listed
+    assert ("wdqn-rule-gan-ae", ">", "wdqn-keep-rule-gan-ae") in listed
+    assert len(claims.CLAIMS) == 11
 
 
 def test_curve_mean_is_the_area_over_the_first_120k_frames():

@@ -110,14 +110,15 @@ def test_table1_mean_std_not_run_paper_columns_and_settings():
     md = tables.table1(evals, CTX)
     header = next(line for line in md.splitlines() if line.startswith("| agent"))
     for col in ("success (ours, mean ± std)", "avg turns (user+system, ours)", "success (paper)",
-                "avg turn (paper)"):
+                "avg turn (system actions + 1, ours)", "avg turn (paper)"):
         assert col in header
     rows = table_rows(md, "Table 1: DQN family")
     assert list(rows) == list(paper.TABLE1)  # the paper's row order
-    assert rows["dqn-human"][2:9] == ["0.877 ± 0.012", "14.50 ± 0.25", "7.00 ± 0.01", "10000",
-                                      "", "0.870", "14.960"]
+    # system actions + 1: the paper code's turn count, beside the paper's own column
+    assert rows["dqn-human"][2:10] == ["0.877 ± 0.012", "14.50 ± 0.25", "7.00 ± 0.01", "10000",
+                                       "", "0.870", "8.00 ± 0.01", "14.960"]
     assert rows["wdqn-human"][2:6] == ["not run"] * 4
-    assert rows["wdqn-human"][7:] == ["0.906", "13.580"]  # paper numbers even when not run
+    assert rows["wdqn-human"][7:] == ["0.906", "not run", "13.580"]  # paper numbers when not run
     assert "git revision: abc1234" in md and "profile: quick" in md and "split map: mirror" in md
     assert "frames: 100000" in md and "seeds: 3 (0, 1, 2)" in md
     assert "evaluation dialogues: 1000" in md
@@ -164,7 +165,7 @@ def test_results_markdown_has_only_paper_numbers_without_evaluations(tmp_path):
         for cells in table_rows(md, title).values():
             assert set(cells[ours]) == {"not run"}
     assert "Profile: **paper**" in md  # base.profile defaults to paper
-    assert md.count("skipped: no learning curve yet") == 4
+    assert md.count("skipped: no learning curve yet") == 5  # Figs. 1-4 and the Q figure
     assert not list((tmp_path / "reports" / "figures").iterdir())
     assert json.loads((tmp_path / "reports" / "metrics.json").read_text()) == {}
 
@@ -330,7 +331,7 @@ def test_null_metrics_left_out_of_metrics_json(tmp_path):
 
 def test_figures_skipped_when_no_curves(tmp_path):
     results = write_figures(tmp_path / "f", {}, {}, {})
-    assert [r.written for r in results] == [False] * 4
+    assert [r.written for r in results] == [False] * 5
     assert all("skipped" in r.note for r in results)
     assert not list((tmp_path / "f").iterdir())
 
@@ -340,7 +341,8 @@ def test_reward_figure_needs_the_monitor_column(tmp_path):
     curves = aggregate.all_curves(tmp_path / "policy")
     written = {r.file: r.written for r in write_figures(tmp_path / "f", curves, {}, {})}
     assert written == {"dqn_family.png": True, "reward_during_training.png": False,
-                       "ppo_family.png": False, "transfer.png": False}
+                       "ppo_family.png": False, "transfer.png": False,
+                       "dqn_q_values.png": False}  # the curve has no q_own column
 
 
 def test_git_revision_outside_a_repository(tmp_path):

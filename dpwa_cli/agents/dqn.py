@@ -2,10 +2,13 @@
 
 Plain target-network DQN: y = r + γ(1 − done) max_a Q_target(s', a), MSE (or Huber) on Q(s, a),
 with r = r_Human + ``reward_fn(s, a)`` (log D of a frozen learned reward model, or nothing).
-WDQN (``warm_start="remove"``) also samples human transitions from an expert buffer, with a share
+WDQN (``warm_start="remove"``) also samples transitions from an expert memory, with a share
 of each batch that decays linearly to zero; WDQN-keep (``"keep"``) samples them at a fixed share
-throughout. The reference's rule-policy warm-up and 1:1 expert batches are not reproduced (it had
-no gradual removal, see docs/paper-code.md §6.4); the paper's description is.
+throughout. The expert memory is the training set's human turns (``expert_source="corpus"``, the
+paper's text) or rule-policy episodes played in the training world (``"rule"``, the paper's code,
+docs/paper-code.md §6.4); ``expert_batching="separate"`` trains on whole expert batches beside
+whole own batches (1:1 at a share of 0.5), as the paper's code does, instead of mixing them.
+Every learning-curve row records the Q-values' health on both memories (:func:`q_diagnostics`).
 
 Speed: the network, its hand-written gradient and Adam live in :mod:`dpwa_cli.agents.qlearner`,
 whose compiled kernel runs a whole 500-step round in one call (checked against autograd +
@@ -26,8 +29,12 @@ from dpwa_cli.agents.buffers import HumanData, ReplayBuffer
 from dpwa_cli.agents.evaluation import EnvFn, EpisodeStream, RewardFn, RunningMeans, space_dims
 from dpwa_cli.agents.loop import RunRecord
 from dpwa_cli.agents.qlearner import QLearner
+from dpwa_cli.agents.rule_expert import ExpertFn, rule_expert, rule_memory
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.seeding import configure_torch
+
+EXPERT_SOURCES = ("corpus", "rule")
+EXPERT_BATCHING = ("mixed", "separate")
 
 
 @dataclass
@@ -56,6 +63,12 @@ class DQNConfig:
     warm_start: str = "none"  # "none" (DQN), "remove" (WDQN), "keep" (WDQN-keep)
     expert_share: float = 0.5  # share of each batch drawn from human transitions at frame 0 ...
     expert_decay_frames: int = 50_000  # ... falling linearly to 0 by this frame ("remove" only)
+    expert_source: str = "corpus"  # "corpus": the train table's human turns (the paper's text);
+    #   "rule": rule-policy episodes in the training world (the paper's code: 1000 episodes)
+    rule_episodes: int = 1000  # episodes the rule policy plays into the expert memory ("rule")
+    expert_batching: str = "mixed"  # "mixed": each transition of a batch from the expert memory
+    #   with probability share; "separate": whole expert batches beside whole own batches
+    #   (the paper's code: one of each per step, 1:1, at share 0.5)
     human_turn_reward: float = -1.0  # r_Human of a human turn (match the env's per-turn reward)
     human_final_reward: float = 80.0  # r_Human of a human dialogue's last turn (a success)
     threads: int = 1  # torch intra-op threads
@@ -63,6 +76,8 @@ class DQNConfig:
     def validate(self) -> None:
         checks = {
             "warm_start": self.warm_start in ("none", "remove", "keep"),
+            "expert_source": self.expert_source in EXPERT_SOURCES,
+            "expert_batching": self.expert_batching in EXPERT_BATCHING,
             "loss": self.loss in ("mse", "huber"),
             "expert_share": 0.0 <= self.expert_share <= 1.0,
             "gamma": 0.0 <= self.gamma <= 1.0,
@@ -70,7 +85,7 @@ class DQNConfig:
         }
         for name in ("hidden", "batch_size", "replay_size", "train_iterations",
                      "target_update_every", "max_frames", "eval_every", "eval_episodes",
-                     "lr_decay_step", "expert_decay_frames", "threads"):
+                     "lr_decay_step", "expert_decay_frames", "rule_episodes", "threads"):
             checks[name] = getattr(self, name) > 0
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -113,6 +128,34 @@ def _sample(rng: np.random.Generator, n: int, own: ReplayBuffer, expert: ReplayB
         for name, arr in parts.items():
             arr[from_expert] = getattr(expert, name)[exp_idx]
     return parts, k / n
+
+
+def _sample_separate(rng: np.random.Generator, iterations: int, batch_size: int,
+                     own: ReplayBuffer, expert: ReplayBuffer, share: float):
+    """Whole batches, the paper code's way: ``iterations`` own batches, and before k of them an
+    expert batch, k = iterations · share / (1 − share) rounded (all of them at share ≥ 0.5), so
+    the expert transitions' share of the round is ``share`` (1:1 at 0.5, as the paper's code)."""
+    k = iterations if share >= 0.5 else int(round(iterations * share / (1.0 - share)))
+    # iteration i has an expert batch when the running count floor((i+1)k/n) steps up
+    marks = (np.arange(1, iterations + 1) * k) // iterations - (np.arange(iterations) * k) // iterations
+    own_idx = rng.integers(0, len(own), iterations * batch_size).reshape(iterations, batch_size)
+    exp_idx = rng.integers(0, len(expert), k * batch_size).reshape(k, batch_size)
+    order, j = [], 0  # (buffer, indices) per step, in training order
+    for i in range(iterations):
+        if marks[i]:
+            order.append((expert, exp_idx[j]))
+            j += 1
+        order.append((own, own_idx[i]))
+    parts = {name: np.concatenate([getattr(buf, name)[idx] for buf, idx in order])
+             for name in ("states", "actions", "rewards", "next_states", "dones")}
+    return parts, k / (iterations + k)
+
+
+#: states (transitions) per memory on which each curve row measures the Q-values
+DIAG_TRANSITIONS = 1000
+_DIAG_KEY = 0x716469  # spawn key of the diagnostics' own generator
+#: the curve columns :func:`q_diagnostics` adds
+DIAG_COLUMNS = ("q_own", "q_expert", "td_own", "td_expert")
 
 
 STATS = ("train_return", "train_success", "train_bonus", "loss", "expert_share")
@@ -166,15 +209,20 @@ class DQNRun:
 
 
 def new_run(c: DQNConfig, stream: EpisodeStream, seed: int, human: HumanData | None,
-            reward_fn: RewardFn | None) -> DQNRun:
+            reward_fn: RewardFn | None, rule_env=None, expert_fn: ExpertFn = rule_expert
+            ) -> DQNRun:
     """A fresh run: the Q-networks initialised from ``seed``, an empty replay, the expert
-    transitions (warm-start variants; r_Human plus ``reward_fn``) and ``rng``."""
+    memory (warm-start variants: the human turns with r_Human, or ``c.rule_episodes`` episodes
+    of ``expert_fn``'s policy played in ``rule_env`` with its rewards; both plus ``reward_fn``)
+    and ``rng``."""
     state_dim, _ = dims = space_dims(stream.env)
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x64716E,)))
     learner = QLearner(dims, c.hidden, c.gamma, c.huber_delta if c.loss == "huber" else None,
                        torch.Generator().manual_seed(seed))
     expert = None
-    if c.warm_start != "none":
+    if c.warm_start != "none" and c.expert_source == "rule":
+        expert = rule_memory(rule_env, expert_fn(rule_env), seed, c.rule_episodes, reward_fn)
+    elif c.warm_start != "none":
         expert = ReplayBuffer(len(human), state_dim)
         expert.fill(human.states, human.actions,
                     human.rewards(c.human_turn_reward, c.human_final_reward, reward_fn),
@@ -218,34 +266,66 @@ def train_round(run: DQNRun) -> None:
     """``train_iterations`` gradient steps on batches from the replay (and the expert share)."""
     c = run.c
     share = expert_share(run.frame, c)
-    batch, got = _sample(run.rng, c.train_iterations * c.batch_size, run.replay, run.expert, share)
+    if c.expert_batching == "separate" and run.expert is not None and share > 0:
+        batch, got = _sample_separate(run.rng, c.train_iterations, c.batch_size, run.replay,
+                                      run.expert, share)
+    else:
+        batch, got = _sample(run.rng, c.train_iterations * c.batch_size, run.replay, run.expert,
+                             share)
     y = run.learner.targets(batch["rewards"], batch["next_states"], batch["dones"])
     run.stats.add("loss", run.learner.train_round(batch["states"], batch["actions"], y,
                                                   c.batch_size, learning_rate(run.frame, c)))
     run.stats.add("expert_share", got)
 
 
+def q_diagnostics(run: DQNRun) -> dict[str, float | None]:
+    """The Q-values' health on up to :data:`DIAG_TRANSITIONS` transitions of the agent's own
+    replay and of the expert memory: ``q_*`` the mean of max_a Q(s, a) (a bounded return bounds
+    it, docs/reference.md "Q-value bound"), ``td_*`` the mean squared TD error against today's
+    target net. Measured, never trained on: the transitions come from a generator of their own
+    (run seed and frame), so the run draws and learns exactly what it would without them."""
+    rng = np.random.default_rng(np.random.SeedSequence(run.stream.run_seed,
+                                                       spawn_key=(_DIAG_KEY, run.frame)))
+    out: dict[str, float | None] = {}
+    for name, memory in (("own", run.replay), ("expert", run.expert)):
+        q = td = None
+        if memory is not None and len(memory):
+            idx = np.sort(rng.choice(len(memory), min(DIAG_TRANSITIONS, len(memory)),
+                                     replace=False))
+            values = run.learner.online.q_values(memory.states[idx])
+            y = run.learner.targets(memory.rewards[idx], memory.next_states[idx],
+                                    memory.dones[idx])
+            taken = values[np.arange(len(idx)), memory.actions[idx]]
+            q = float(values.max(axis=1).mean())
+            td = float(np.mean((taken.astype(np.float64) - y) ** 2))
+        out[f"q_{name}"], out[f"td_{name}"] = q, td
+    return {k: out[k] for k in DIAG_COLUMNS}
+
+
 def evaluate(run: DQNRun, record: RunRecord, finished: bool) -> None:
-    """A learning-curve row for the greedy policy, best/last checkpoints and resume.pt."""
+    """A learning-curve row for the greedy policy (with :func:`q_diagnostics`), best/last
+    checkpoints and resume.pt."""
     flush_rewards(run)
     record.evaluate(run.greedy, run.learner.online.state_dict(), run.frame,
                     run.stream.episode - 1, run.stats, finished, rng=run.rng,
                     counters=run.counters(), state=run.state_dict(),
                     extra={"epsilon": epsilon(run.frame, run.c),
-                           "lr": learning_rate(run.frame, run.c)})
+                           "lr": learning_rate(run.frame, run.c), **q_diagnostics(run)})
 
 
 def train(env_fn: EnvFn, config: DQNConfig, seed: int, out_dir: Path, *,
           reward_fn: RewardFn | None = None, human: HumanData | None = None,
-          resume: bool = False) -> dict:
+          resume: bool = False, expert_fn: ExpertFn = rule_expert) -> dict:
     """Train one DQN/WDQN run; writes curve.tsv, best.pt, last.pt, resume.pt under ``out_dir``.
 
-    ``reward_fn(states, actions)`` is added to the env reward (and to the human rewards); ``human``
-    is required for the warm-start variants. Returns a summary (best and last evaluation).
+    ``reward_fn(states, actions)`` is added to the env reward (and to the expert rewards);
+    ``human`` is required for the warm-start variants with ``expert_source="corpus"``; with
+    ``"rule"``, ``expert_fn(env)`` is the expert that plays the episodes (default: the rule
+    policy of a MultiWOZ env). Returns a summary (best and last evaluation).
     """
     c = config
     c.validate()
-    if c.warm_start != "none" and human is None:
+    if c.warm_start != "none" and c.expert_source == "corpus" and human is None:
         raise DpwaError(f"dqn warm_start={c.warm_start!r}: needs human transitions")
     configure_torch(c.threads)
     stream = EpisodeStream(env_fn(seed), seed)
@@ -254,8 +334,10 @@ def train(env_fn: EnvFn, config: DQNConfig, seed: int, out_dir: Path, *,
         human.check_dims(*space_dims(stream.env))
     record = RunRecord(out_dir, "dqn", c, {
         "seed": seed, "shaped": reward_fn is not None,
-        "human": human.fingerprint() if c.warm_start != "none" else None}, eval_env)
-    run = new_run(c, stream, seed, human, reward_fn)
+        "human": human.fingerprint() if c.warm_start != "none" and c.expert_source == "corpus"
+        else None}, eval_env)
+    rule_env = env_fn(seed) if c.warm_start != "none" and c.expert_source == "rule" else None
+    run = new_run(c, stream, seed, human, reward_fn, rule_env, expert_fn)
 
     saved = record.resume() if resume else None
     if saved is not None and saved["finished"]:

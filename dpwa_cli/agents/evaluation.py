@@ -4,7 +4,9 @@ evaluation loop.
 Goal seeds (every ``env.reset(seed=...)`` the agents make) come from three disjoint ranges:
 
 * training episodes: ``train_goal_seed(run_seed, k)`` in ``[10**7, 2**31)``, a pure function of the
-  run seed and the episode number (so resuming needs only the episode counter);
+  run seed and the episode number (so resuming needs only the episode counter); the expert
+  memory's rule-policy episodes (``expert_goal_seed``) draw from the same range, on a stream of
+  their own;
 * evaluation during training (learning curve, best-checkpoint selection): ``10**6 + i``;
 * free for the final ``evaluate`` stage: ``[0, 10**6)`` and ``[2 * 10**6, 10**7)``, so the reported
   numbers are not measured on the goals the best checkpoint was selected on.
@@ -26,6 +28,7 @@ EVAL_SEED_BASE = 1_000_000
 TRAIN_SEED_BASE = 10_000_000
 _TRAIN_SEED_SPAN = 2**31 - TRAIN_SEED_BASE
 _TRAIN_KEY = 0x7472  # spawn key of the training-goal stream
+_EXPERT_KEY = 0x7275  # spawn key of the rule-expert episodes' goal stream
 
 EnvFn = Callable[[int], gym.Env]  # env instance seed -> env
 PolicyFn = Callable[[np.ndarray], int]  # 392-bit observation -> action id
@@ -65,6 +68,12 @@ def eval_goal_seeds(n: int) -> list[int]:
 def train_goal_seed(run_seed: int, episode: int) -> int:
     """Reset seed of training episode ``episode`` (0-based) of run ``run_seed``."""
     seq = np.random.SeedSequence(run_seed, spawn_key=(_TRAIN_KEY, episode))
+    return TRAIN_SEED_BASE + int(seq.generate_state(1, np.uint64)[0] % _TRAIN_SEED_SPAN)
+
+
+def expert_goal_seed(run_seed: int, episode: int) -> int:
+    """Reset seed of expert episode ``episode`` (0-based) of run ``run_seed`` (a training goal)."""
+    seq = np.random.SeedSequence(run_seed, spawn_key=(_EXPERT_KEY, episode))
     return TRAIN_SEED_BASE + int(seq.generate_state(1, np.uint64)[0] % _TRAIN_SEED_SPAN)
 
 

@@ -23,9 +23,11 @@ from dpwa_cli.atomic import atomic_path
 from dpwa_cli.layout import FIGURE_FILES, NAMED, named
 from dpwa_cli.report import paper
 from dpwa_cli.report.aggregate import value
+from dpwa_cli.report.flags import RETURN_BOUND
 from dpwa_cli.report.tables import (
     DQN_FAMILY,
     PPO_FAMILY,
+    RULE_EXPERT_PAIRS,
     TRANSFER_PREFIX,
     display_name,
     transfer_pairs,
@@ -36,6 +38,8 @@ DPI = 120
 _RC = {"svg.hashsalt": "dpwa", "font.size": 9, "axes.grid": True, "grid.alpha": 0.3}
 _BAND = "line: mean over seeds, band: ± std"
 PPO_CURVES = tuple(p for p in PPO_FAMILY if p != "supervised-warmup")
+#: the pairs whose Q-values the Q figure draws: Table 1's and the rule-expert readings'
+Q_PAIRS = (*DQN_FAMILY, *RULE_EXPERT_PAIRS)
 MONITORED = ("dqn-human", "dqn-gan-vae")
 #: the training outputs, as a skipped figure's note names them
 _POLICIES = named(NAMED.policy_dir)
@@ -124,10 +128,36 @@ def _reward_figure(path: Path, curves: Mapping[str, pd.DataFrame | None],
     return True
 
 
+def _q_figure(path: Path, curves: Mapping[str, pd.DataFrame | None]) -> bool:
+    """Mean over seeds of max_a Q on the agent's own states (solid) and on the expert memory's
+    (dashed) for the DQN family, against the largest return a dialogue can earn."""
+    present = [p for p in Q_PAIRS if _has(curves.get(p), "q_own") or _has(curves.get(p), "q_expert")]
+    if not present:
+        return False
+    fig, ax = _new_figure("Q-values of the DQN family: mean over seeds of max_a Q(s, a)\n"
+                          "solid: the agent's own replay states, dashed: the expert memory's",
+                          "mean max_a Q (symmetric log scale)")
+    cmap = matplotlib.colormaps["tab20"]
+    for i, pair in enumerate(Q_PAIRS):
+        if pair not in present:
+            continue
+        color, x = cmap(i % 20), curves[pair]["frames"].to_numpy(dtype=float)
+        for column, style, label in (("q_own", "-", display_name(pair)), ("q_expert", "--", None)):
+            if _has(curves[pair], column):
+                ax.plot(x, curves[pair][f"{column}_mean"].to_numpy(dtype=float), style,
+                        color=color, linewidth=1.4, label=label)
+    ax.axhline(RETURN_BOUND, color="black", linestyle=":", linewidth=1.3,
+               label=f"largest return of a dialogue ({RETURN_BOUND:g})")
+    ax.set_yscale("symlog", linthresh=10.0)
+    _save(fig, path)
+    return True
+
+
 def write_figures(out_dir: str | Path, curves: Mapping[str, pd.DataFrame | None],
                   evals: Mapping[str, Mapping], reward: Mapping[str, Mapping],
                   monitor_model: str = "gan-vae-full") -> list[FigureResult]:
-    """Write Figs. 1-4 into ``out_dir`` (those with at least one curve); describe each.
+    """Write Figs. 1-4 and the DQN family's Q figure into ``out_dir`` (those with at least
+    one curve); describe each.
 
     ``monitor_model`` is the reward model whose mean D the curves' ``reward_monitor`` column
     holds (params ``train.monitor_reward``); Fig. 2's reference line is its mean D on human
@@ -159,6 +189,9 @@ def write_figures(out_dir: str | Path, curves: Mapping[str, pd.DataFrame | None]
              lambda p: _success_figure(p, curves, transfer, "Fig. 4: Hotel-domain transfer, "
                                        f"success rate during training\n{_BAND}"),
              f"{_POLICIES}/{TRANSFER_PREFIX}*"),
+            (FIGURE_FILES["q"], "Q-values of the DQN family against the largest return",
+             lambda p: _q_figure(p, curves),
+             f"a `q_own` column in {_POLICIES}/{{" + ",".join(Q_PAIRS) + "}"),
         ]
         for file, caption, draw, needs in specs:
             written = draw(out_dir / file)

@@ -6,7 +6,11 @@ success (``reports/curves/<pair>.tsv``: frames, success_mean, success_std, seeds
   :data:`RISING_PER_10K` success per 10k frames;
 * **no gain**: the peak minus the starting value (frame 0) is within two standard errors of
   their difference (each point's std / √seeds), so training did not measurably improve on where
-  it started.
+  it started;
+* **diverged** (DQN family): at some evaluation the mean over seeds of max_a Q, on the agent's
+  own states or on the expert memory's (columns ``q_own_mean``, ``q_expert_mean``), exceeds
+  :data:`RETURN_BOUND`, the largest return a dialogue can earn (docs/reference.md "Q-value
+  bound"): no policy's value can be that high, so the estimates have run away.
 """
 
 from __future__ import annotations
@@ -20,13 +24,21 @@ COLLAPSE_DROP = 0.1
 TAIL = 0.2
 RISING_PER_10K = 0.01
 COLLAPSED, STILL_RISING, NO_GAIN = "collapsed", "still rising", "no gain"
+DIVERGED = "diverged"
+#: the largest return of a dialogue under r_Human (+2T = +80 for a success at the first system
+#: action) and under r_Human + log D (log D ≤ 0); with γ ≤ 1 it bounds every true Q-value
+RETURN_BOUND = 80.0
+#: the aggregated curves' columns of mean max_a Q (agents/dqn.py q_diagnostics)
+Q_COLUMNS = ("q_own_mean", "q_expert_mean")
 
 NOTE = (f"*flag* (from the mean curve, `reports/curves/`): **{COLLAPSED}**: the final value is "
         f"at least {COLLAPSE_DROP} below the curve's peak (the table's best-checkpoint number is "
         f"then a mid-training peak); **{STILL_RISING}**: over the last {TAIL:.0%} of the budget "
         f"the least-squares slope exceeds {RISING_PER_10K} success per 10k frames; "
         f"**{NO_GAIN}**: peak − start is within two standard errors of the difference (each "
-        "point's std / √seeds).")
+        f"point's std / √seeds); **{DIVERGED}**: at some evaluation the mean over seeds of "
+        f"max_a Q on the agent's own or the expert memory's states exceeds {RETURN_BOUND:g}, the "
+        "largest return a dialogue can earn (docs/reference.md), so the Q-values ran away.")
 
 
 def _slope(xs: Sequence[float], ys: Sequence[float]) -> float | None:
@@ -64,7 +76,16 @@ def curve_flags(rows: Sequence[Mapping[str, float]]) -> list[str]:
 
     if frames[0] == 0 and mean[peak] - mean[0] <= 2 * math.hypot(se(peak), se(0)):
         flags.append(NO_GAIN)
+    if (top := max_q(rows)) is not None and top > RETURN_BOUND:
+        flags.append(DIVERGED)
     return flags
+
+
+def max_q(rows: Sequence[Mapping[str, float]]) -> float | None:
+    """The largest mean max_a Q of a curve's rows (own or expert states), None without any."""
+    values = [float(r[c]) for r in rows for c in Q_COLUMNS
+              if r.get(c) is not None and not math.isnan(float(r[c]))]
+    return max(values) if values else None
 
 
 def flags_of(curves: Mapping[str, pd.DataFrame]) -> dict[str, str]:

@@ -41,7 +41,8 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
         f"without an evaluation file is shown as \"{tables.NOT_RUN}\".",
         "",
     ]
-    sections = [tables.table1(evals, ctx), tables.ppo_table(evals, ctx),
+    sections = [tables.table1(evals, ctx), tables.rule_expert_table(evals, ctx),
+                tables.ppo_table(evals, ctx),
                 tables.baselines_table(evals, ctx), tables.transfer_table(evals, ctx),
                 diagnosis.transfer_diagnosis_section(transfer),
                 tables.other_table(evals, ctx), worlds.worlds_table(evals, judges or {}),

@@ -36,6 +36,11 @@ class ReportContext:
 
 #: the DQN family in the row order of the paper's Table 1
 DQN_FAMILY = tuple(paper.TABLE1)
+#: the paper code's reading of WDQN (rule-policy experts, docs/paper-code.md §6.4): each pair
+#: and the Table 1 row (the paper's text's reading) it is the counterpart of
+RULE_EXPERT_PAIRS = {"wdqn-keep-rule-human": "wdqn-keep-human",
+                     "wdqn-keep-rule-gan-ae": "wdqn-keep-gan-ae",
+                     "wdqn-rule-human": "wdqn-human", "wdqn-rule-gan-ae": "wdqn-gan-ae"}
 PPO_FAMILY = ("supervised-warmup", "ppo-human", "ppo-gan-vae", "gail-adv", "airl-adv",
               "supervised-tf")
 BASELINES = ("rule", "random")
@@ -58,6 +63,21 @@ TURNS_NOTE = ("The paper does not define its \"average turn\" (system turns only
               "turns); our *avg turns* counts user + system turns of a dialogue (the user's opening "
               "and closing acts included) and *system actions* counts system turns only, so neither "
               "is guaranteed to measure what the paper's column does.")
+PAPER_TURN_HEADER = "avg turn (system actions + 1, ours)"
+PAPER_TURN_NOTE = ("*system actions + 1*: the paper's code counts a dialogue's turns as its "
+                   "system actions plus one (docs/paper-code.md §6.5), so this column, not *avg "
+                   "turns*, is the one that compares with the paper's *avg turn*.")
+
+
+def paper_turn(entry: Mapping[str, Any] | None) -> str:
+    """Mean system actions + 1 (the paper code's turn count; + 1 leaves the std unchanged)."""
+    if entry is None:
+        return NOT_RUN
+    m = value(entry, "system_actions", "mean")
+    if m is None:
+        return NA
+    s = value(entry, "system_actions", "std")
+    return f"{m + 1:.2f}" if s is None else f"{m + 1:.2f} ± {s:.2f}"
 
 
 def display_name(pair: str) -> str:
@@ -171,20 +191,41 @@ def _section(title: str, entries: Mapping[str, Mapping | None], ctx: ReportConte
 def table1(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     """Table 1 (DQN family) in the paper's row order, ours next to the paper's."""
     entries = {p: evals.get(p) for p in DQN_FAMILY}
-    header = ["agent", "pair", "success (ours, mean ± std)", "avg turns (user+system, ours)",
-              "system actions (ours)", FRAME_HEADER, "flag", "success (paper)",
-              "avg turn (paper)"]
-    rows = []
-    for pair, e in entries.items():
-        success, turns = paper.TABLE1[pair]
-        rows.append([display_name(pair), f"`{pair}`", mean_std(e, "success", 3),
-                     mean_std(e, "turns", 2), mean_std(e, "system_actions", 2), frame_cell(e),
-                     flag_cell(pair, ctx), f"{success:.3f}", f"{turns:.3f}"])
+    rows = [_dqn_row(pair, e, pair, ctx) for pair, e in entries.items()]
     notes = ["*paper* columns: Table 1 of Li et al. (2020), 500k frames, 8 seeds, best checkpoint; "
              f"*ours*: mean ± std over seeds of the evaluate stage (`{EVAL_FILE}`).",
-             TURNS_NOTE, FRAME_NOTE,
+             TURNS_NOTE, PAPER_TURN_NOTE, FRAME_NOTE,
              "success is the strict success rate (README glossary)."]
-    return _section("Table 1: DQN family", entries, ctx, markdown_table(header, rows), notes)
+    return _section("Table 1: DQN family", entries, ctx, markdown_table(DQN_HEADER, rows), notes)
+
+
+DQN_HEADER = ["agent", "pair", "success (ours, mean ± std)", "avg turns (user+system, ours)",
+              "system actions (ours)", FRAME_HEADER, "flag", "success (paper)",
+              PAPER_TURN_HEADER, "avg turn (paper)"]
+
+
+def _dqn_row(pair: str, e: Mapping[str, Any] | None, paper_row: str,
+             ctx: ReportContext) -> list[str]:
+    """One DQN-family row of :data:`DQN_HEADER`, quoting the paper's Table 1 row ``paper_row``."""
+    success, turns = paper.TABLE1[paper_row]
+    return [display_name(pair), f"`{pair}`", mean_std(e, "success", 3), mean_std(e, "turns", 2),
+            mean_std(e, "system_actions", 2), frame_cell(e), flag_cell(pair, ctx),
+            f"{success:.3f}", paper_turn(e), f"{turns:.3f}"]
+
+
+def rule_expert_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
+    """WDQN and WDQN-keep with rule-policy experts (the paper code's reading), beside the paper's
+    Table 1 rows of the same agents (whose text's reading is Table 1's corpus rows)."""
+    entries = {p: evals.get(p) for p in RULE_EXPERT_PAIRS}
+    rows = [_dqn_row(p, e, RULE_EXPERT_PAIRS[p], ctx) for p, e in entries.items()]
+    notes = ["The paper's text fills WDQN's expert memory with the training set's human "
+             "state–action pairs (Table 1's rows above); the paper's code fills it with "
+             "rule-policy episodes played in the simulator, samples it 1:1 beside the agent's own "
+             "memory and copies the target net every 1000 frames (params `paper_code`, "
+             "docs/paper-code.md §6.4). These rows are that reading; the *paper* columns quote "
+             "Table 1's row of the same agent.", PAPER_TURN_NOTE, FRAME_NOTE]
+    return _section("WDQN with rule-policy experts (the paper code's reading)", entries, ctx,
+                    markdown_table(DQN_HEADER, rows), notes)
 
 
 def ppo_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
@@ -253,7 +294,8 @@ def transfer_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
 
 def other_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     """Evaluated pairs no other table lists (so that nothing evaluated is silently dropped)."""
-    listed = set(DQN_FAMILY) | set(PPO_FAMILY) | set(BASELINES) | set(transfer_pairs(evals))
+    listed = (set(DQN_FAMILY) | set(RULE_EXPERT_PAIRS) | set(PPO_FAMILY) | set(BASELINES)
+              | set(transfer_pairs(evals)))
     entries = {p: e for p, e in evals.items() if p not in listed}
     if not entries:
         return ""
