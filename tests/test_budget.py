@@ -70,3 +70,39 @@ def test_only_ppo_family_pairs_depend_on_the_ppo_group():
     groups = {name: spec["algorithm"] for name, spec in pairs.items()}
     assert {groups[p] for p in PPO_FAMILY} == {"ppo"}
     assert {g for name, g in groups.items() if name not in PPO_FAMILY} == {"dqn"}
+
+
+RULE_PAIRS = ("wdqn-rule-human", "wdqn-rule-gan-ae", "wdqn-keep-rule-human",
+              "wdqn-keep-rule-gan-ae")
+
+
+def test_paper_code_group_is_the_rule_pairs_budget_and_batching():
+    """``paper_code`` gives the rule-expert pairs their frames (null: train.frames, the paper's
+    budget), the paper code's batching and target period; the corpus pairs keep the dqn group's."""
+    p = repo_params({"train.frames": 1000})
+    assert params.get(p, "paper_code.frames") is None
+    assert {frames_of(p, pair) for pair in RULE_PAIRS} == {1000}
+    p = repo_params({"train.frames": 1000, "paper_code.frames": 150_000})
+    validate(p)
+    assert {pair: frames_of(p, pair) for pair in RULE_PAIRS} == dict.fromkeys(RULE_PAIRS, 150_000)
+    assert {pair: frames_of(p, pair) for pair in DQN_FAMILY} == dict.fromkeys(DQN_FAMILY, 1000)
+    rule = config_for(p, registry.pair_from_name("wdqn-keep-rule-human"))
+    corpus = config_for(p, registry.pair_from_name("wdqn-keep-human"))
+    assert (rule.expert_source, rule.expert_batching, rule.target_update_every,
+            rule.rule_episodes, rule.warm_start) == ("rule", "separate", 1000, 1000, "keep")
+    assert (corpus.expert_source, corpus.expert_batching, corpus.target_update_every) == (
+        "corpus", "mixed", 300)
+    assert config_for(p, registry.pair_from_name("wdqn-rule-gan-ae")).warm_start == "remove"
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("dqn.expert_source", "pickle", "dqn.expert_source"),
+    ("dqn.expert_batching", "interleaved", "dqn.expert_batching"),
+    ("dqn.rule_episodes", 0, "dqn.rule_episodes"),
+    ("paper_code.frames", 0, "paper_code.frames"),
+    ("paper_code.expert_source", "rule", "set by the agent name"),
+])
+def test_schema_checks_the_expert_memory_keys(key, value, expected):
+    with pytest.raises(DpwaError) as info:
+        validate(repo_params({key: value}))
+    assert expected in str(info.value) and "\n" not in str(info.value)

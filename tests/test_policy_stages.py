@@ -34,7 +34,7 @@ def tiny_params() -> dict:
     p["pretrain"]["policy"]["epochs"] = 2
     p["train"].update(seeds=2, frames=400, eval_every=200, eval_episodes=4)
     p["execution"]["workers"] = 2
-    p["dqn"].update(train_iterations=10)
+    p["dqn"].update(train_iterations=10, rule_episodes=5)
     p["ppo"].update(batch_frames=100, critic_warmup_episodes=2, disc_pretrain_steps=20,
                     disc_pretrain_frames=200)
     for group in ("gail", "airl"):
