@@ -1,7 +1,9 @@
 """The agent x reward pairs (the rows of ``pairs.yaml``, read by :mod:`dpwa_cli.layout`) as specs,
 and the dispatch table from a pair's algorithm to its config class and trainer.
 
-Agents: ``dqn``, ``wdqn`` (human transitions, removed gradually), ``wdqn-keep`` (kept), ``ppo``,
+Agents: ``dqn``, ``wdqn`` (human transitions, removed gradually), ``wdqn-keep`` (kept),
+``wdqn-rule`` and ``wdqn-keep-rule`` (the same with rule-policy episodes as the expert memory, the
+paper code's reading, docs/paper-code.md §6.5), ``ppo``,
 and the PPO-based baselines ``gail``, ``airl``, ``supervised`` (teacher forcing only), which bring
 their own reward: it is named ``adv`` (the adversary's) for gail/airl and ``tf`` for supervised.
 Rewards: ``human`` (r_Human) or a learned reward model's name (r_Human + log D): ``gan-ae``,
