@@ -6,7 +6,7 @@ WDQN (``warm_start="remove"``) also samples transitions from an expert memory, w
 of each batch that decays linearly to zero; WDQN-keep (``"keep"``) samples them at a fixed share
 throughout. The expert memory is the training set's human turns (``expert_source="corpus"``, the
 paper's text) or rule-policy episodes played in the training world (``"rule"``, the paper's code,
-docs/paper-code.md §6.4); ``expert_batching="separate"`` trains on whole expert batches beside
+docs/paper-code.md §6.4-§6.5); ``expert_batching="separate"`` trains on whole expert batches beside
 whole own batches (1:1 at a share of 0.5), as the paper's code does, instead of mixing them.
 Every learning-curve row records the Q-values' health on both memories (:func:`q_diagnostics`).
 
