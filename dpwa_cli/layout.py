@@ -86,9 +86,9 @@ _INPUTS = ("reward", "start")
 #: checks at import that the two agree (kept here so pairs.yaml is checked without torch)
 ALGORITHM_NAMES = ("dqn", "ppo")
 #: the params groups a row's ``variant`` may name: its algorithm's own, a group overlaying the
-#: ppo group (gail, airl, supervised), or the transfer study's (tests/test_params.py checks that
-#: each is a group of params_schema.SCHEMA)
-VARIANT_GROUPS = (*ALGORITHM_NAMES, "gail", "airl", "supervised", TRANSFER_GROUP)
+#: ppo group (gail, airl, supervised), the dqn group (paper_code: the rule-expert pairs), or the
+#: transfer study's (tests/test_params.py checks that each is a group of params_schema.SCHEMA)
+VARIANT_GROUPS = (*ALGORITHM_NAMES, "gail", "airl", "supervised", "paper_code", TRANSFER_GROUP)
 #: an agent's or reward's name: lower-case words joined by "-" (the CLI's choices, a stage name)
 _NAME = re.compile(r"[a-z0-9]+(-[a-z0-9]+)*")
 
