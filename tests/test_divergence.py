@@ -64,6 +64,11 @@ BEFORE = {
 }
 
 
+#: the machine BEFORE was recorded on (pipeline.machine.describe())
+RECORDED_ON = {"machine": "x86_64", "cpu": "AMD EPYC", "numpy": "2.4.6",
+               "numpy_blas": "scipy-openblas 0.3.31.188.0"}
+
+
 def _runs(tmp: Path) -> dict[str, Path]:
     """The recorded runs: DQN, WDQN and WDQN-keep on the toy dialogue (r_Human and a learned
     reward; MSE and Huber), and DQN on the tiny MultiWOZ world."""
@@ -97,17 +102,40 @@ def _without_diagnostics(curve: Path) -> str:
     return "\n".join("\t".join(line.split("\t")[i] for i in keep) for line in lines) + "\n"
 
 
-@pytest.mark.slow
-def test_existing_pairs_train_exactly_as_before(tmp_path: Path) -> None:
-    for name, run in _runs(tmp_path).items():
+def _bytes_of(runs: dict[str, Path]) -> dict[str, bytes]:
+    """Each run's policy files and its curve without the diagnostics' columns."""
+    out = {}
+    for name, run in runs.items():
         for file in ("best.pt", "last.pt"):
-            digest = hashlib.sha256((run / file).read_bytes()).hexdigest()
-            assert digest == BEFORE[f"{name}/{file}"], f"{name}/{file} changed"
+            out[f"{name}/{file}"] = (run / file).read_bytes()
+        out[f"{name}/curve.tsv"] = _without_diagnostics(run / "curve.tsv").encode()
+    return out
+
+
+@pytest.mark.slow
+def test_existing_pairs_train_exactly_as_before(tmp_path: Path, monkeypatch) -> None:
+    """The diagnostics only read: the same runs with :func:`dqn.q_diagnostics` left out give the
+    same policy bytes and the same curve columns, on whatever CPU the test runs."""
+    measured = _runs(tmp_path / "with")
+    for run in measured.values():
         header = (run / "curve.tsv").read_text().splitlines()[0].split("\t")
         assert {"loss", *DIAG} <= set(header), header  # every DQN-family curve: loss and Q
-        if name != "tiny-dqn":
-            digest = hashlib.sha256(_without_diagnostics(run / "curve.tsv").encode()).hexdigest()
-            assert digest == BEFORE[f"{name}/curve.tsv"], f"{name}: curve changed"
+    monkeypatch.setattr(dqn, "q_diagnostics", lambda run: dict.fromkeys(DIAG))
+    unmeasured = _runs(tmp_path / "without")
+    with_bytes, without_bytes = _bytes_of(measured), _bytes_of(unmeasured)
+    for key, data in with_bytes.items():
+        assert data == without_bytes[key], f"{key}: the diagnostics changed what was trained"
+    # and the bytes of the code before issue 25, where they were recorded: numpy's matrix
+    # products (the TD targets) round differently on another CPU or BLAS (docs/reference.md,
+    # "Across machines"), so elsewhere only the comparison above applies
+    from dpwa_cli.pipeline.machine import describe
+
+    here = describe()
+    if {k: here.get(k) for k in RECORDED_ON} != RECORDED_ON:
+        pytest.skip(f"the pre-issue-25 hashes were recorded on {RECORDED_ON}, not {here}")
+    for key, data in with_bytes.items():
+        if key in BEFORE:
+            assert hashlib.sha256(data).hexdigest() == BEFORE[key], f"{key} changed"
 
 
 # ----------------------------------------------------------------------------- the flag
