@@ -17,7 +17,8 @@ def register_env() -> None:
     from gymnasium.envs.registration import register, registry
 
     if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="dpwa_cli.sim.env:MultiWozEnv")
+        register(id=ENV_ID, entry_point="dpwa_cli.sim.env:MultiWozEnv",
+                 vector_entry_point="dpwa_cli.sim.vector:make_vector_env")
 
 
 if "gymnasium" in sys.modules:

@@ -56,7 +56,7 @@ from dpwa_cli.sim.session import (
 )
 from dpwa_cli.sim.worlds import World, get_world, goal_model_name
 
-_SEED_BOUND = 2**63 - 1
+SEED_BOUND = 2**63 - 1  # episode seeds drawn by an env are below this
 register_env()  # gym.make(ENV_ID) works once this module is imported
 
 
@@ -223,7 +223,7 @@ class MultiWozEnv(gym.Env[np.ndarray, int]):
         elif seed is not None:
             episode = int(seed)
         else:
-            episode = int(self.np_random.integers(0, _SEED_BOUND))
+            episode = int(self.np_random.integers(0, SEED_BOUND))
         self.session.reset(episode)
         return self.session.obs.copy(), {"episode_seed": episode}
 

@@ -10,12 +10,15 @@ share only read-only tables and memo caches).
 a finished row of the returned observations already holds the next episode's first state; the
 terminal state is in ``infos["final_obs"]`` and the episode metrics in ``infos["final_info"]``
 (each key with its ``_key`` mask, as in Gymnasium; metrics that are None for an episode, such
-as the book rate of a goal without bookings, are NaN there).
+as the book rate of a goal without bookings, are NaN there), and the next episode's seed in
+``infos["episode_seed"]``. ``gymnasium.make_vec("dpwa/MultiWOZ-v0", n)`` builds it through
+:func:`make_vector_env`, seeded row by row as N :class:`~dpwa_cli.sim.env.MultiWozEnv` in a
+``SyncVectorEnv`` with same-step autoreset would be (docs/design.md §3).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +31,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.multiwoz.evaluator import HumanReward
 from dpwa_cli.multiwoz.state import STATE_DIM
-from dpwa_cli.sim.env import SimResources, StateSpace, check_criterion
+from dpwa_cli.sim.env import SEED_BOUND, SimResources, StateSpace, check_criterion
 from dpwa_cli.sim.session import DialogueSession, EpisodeMetrics, SessionConfig, derive_seed
 
 
@@ -46,7 +49,8 @@ class BatchedSessions:
 
     ``start(seeds)`` takes episode seeds from an iterable (finite or not) in order, one per
     (re)started episode. When a finite stream runs out, finished slots go idle
-    (``active[i]`` False); their actions are ignored.
+    (``active[i]`` False); their actions are ignored. ``start_rows(seed_of)`` instead asks
+    ``seed_of(slot)`` for each slot's next episode (each row its own stream).
     """
 
     def __init__(self, n: int, resources: SimResources, config: SessionConfig | None = None):
@@ -62,19 +66,30 @@ class BatchedSessions:
         self.done = np.zeros(n, dtype=bool)
         self.final_obs = np.zeros((n, STATE_DIM), dtype=np.uint8)
         self._seeds: Iterator[int] = iter(())
+        self._seed_of: Callable[[int], int | None] | None = None
         self._entry_ok = self.sessions[0]._entry_ok
         self._n_actions = len(resources.vocab)
 
     def start(self, seeds: Iterable[int]) -> np.ndarray:
         """(Re)start every slot from ``seeds``; returns ``self.obs``."""
         self._seeds = iter(seeds)
+        self._seed_of = None
+        return self._start_all()
+
+    def start_rows(self, seed_of: Callable[[int], int | None]) -> np.ndarray:
+        """(Re)start every slot with ``seed_of(slot)`` and restart each finished slot the same
+        way (None: the slot goes idle); returns ``self.obs``."""
+        self._seed_of = seed_of
+        return self._start_all()
+
+    def _start_all(self) -> np.ndarray:
         self.done[:] = False
         for i in range(self.n):
             self._restart(i)
         return self.obs
 
     def _restart(self, i: int) -> bool:
-        seed = next(self._seeds, None)
+        seed = self._seed_of(i) if self._seed_of is not None else next(self._seeds, None)
         if seed is None:
             self.active[i] = False
             self.obs[i] = 0
@@ -131,9 +146,13 @@ class BatchedSessions:
 class VectorMultiWozEnv(VectorEnv):
     """``num_envs`` MultiWOZ dialogues as a Gymnasium vector env (same-step autoreset).
 
-    Episode seeds: ``reset(seed=s)`` draws them from ``episode_seeds(s, ...)`` (continued without
-    end); ``reset(options={"seeds": [...]})`` uses the given seeds first and
-    continues with that stream. Rewards, success criterion, the cap and where the resources come
+    Episode seeds, ``seeding="stream"`` (the default): ``reset(seed=s)`` draws them from
+    ``episode_seeds(s, ...)`` (continued without end), whichever row finishes first taking the
+    next; ``reset(options={"seeds": [...]})`` uses the given seeds first and continues with that
+    stream. ``seeding="envs"``: row i is a :class:`~dpwa_cli.sim.env.MultiWozEnv` of its own, as
+    in Gymnasium's ``SyncVectorEnv``: ``reset(seed=s)`` seeds it with ``s + i`` (a list: one seed
+    per row) and plays that episode, and each autoreset plays the episode seed drawn from that
+    row's generator, so N rows step exactly as N single envs. Rewards, success criterion, the cap and where the resources come
     from (``resources``, ``project`` or artifact paths) follow :class:`~dpwa_cli.sim.env.MultiWozEnv`.
     """
 
@@ -152,11 +171,20 @@ class VectorMultiWozEnv(VectorEnv):
         resources: SimResources | None = None,
         copy: bool = True,
         project: str | Path | None = None,
+        world: str | None = None,
+        seeding: str = "stream",
     ) -> None:
+        if seeding not in SEEDINGS:
+            raise DpwaError(f"seeding: expected one of {', '.join(SEEDINGS)}, got {seeding!r}")
         if resources is None:
             resources = SimResources.load(db_dir, vocab_path, goal_model_path, goal_split,
-                                          project=project)
+                                          world=world, project=project)
+        elif world is not None:
+            resources = SimResources.build(resources.db, resources.vocab, resources.goals,
+                                           normalizer=resources.normalizer, world=world)
         self.resources = resources
+        self.seeding = seeding
+        self._row_random: list[np.random.Generator | None] = [None] * num_envs
         self.num_envs = num_envs
         self.success_criterion = check_criterion(success_criterion)
         self.cap_truncates = bool(cap_truncates)
@@ -175,6 +203,8 @@ class VectorMultiWozEnv(VectorEnv):
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        if self.seeding == "envs":
+            return self._reset_rows(seed)
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
             base = seed
@@ -187,6 +217,32 @@ class VectorMultiWozEnv(VectorEnv):
         seeds = np.array([s.seed for s in self.batch.sessions], dtype=np.int64)
         obs = self.batch.obs
         return (obs.copy() if self.copy else obs), {"episode_seed": seeds}
+
+    def _reset_rows(self, seed: int | Sequence[int | None] | None) -> tuple[np.ndarray, dict]:
+        """``seeding="envs"``: each row resets as ``MultiWozEnv.reset(seed=...)`` would."""
+        if seed is None or isinstance(seed, int | np.integer):
+            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise DpwaError(f"seed: expected {self.num_envs} seeds (one per row), got "
+                                f"{len(seeds)}")
+        first = iter(seeds)
+
+        def seed_of(i: int) -> int:
+            row_seed = next(first, None)
+            if row_seed is not None:
+                self._row_random[i], _ = seeding.np_random(int(row_seed))
+                return int(row_seed)
+            if self._row_random[i] is None:  # never seeded: as if seeded with 0, as MultiWozEnv
+                self._row_random[i], _ = seeding.np_random(0)
+            return int(self._row_random[i].integers(0, SEED_BOUND))
+
+        self.batch.start_rows(seed_of)
+        obs = self.batch.obs
+        return (obs.copy() if self.copy else obs), {
+            "episode_seed": np.array([s.seed for s in self.batch.sessions], dtype=np.int64),
+            "_episode_seed": np.ones(self.num_envs, dtype=bool)}
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         batch = self.batch
@@ -209,12 +265,25 @@ class VectorMultiWozEnv(VectorEnv):
             info["is_success"] = bool(won)
             infos = self._add_info(
                 infos, {"final_obs": batch.final_obs[f.slot].copy(), "final_info": info}, f.slot)
+            if batch.active[f.slot]:  # the restarted row's episode, as a reset's info says
+                infos = self._add_info(
+                    infos, {"episode_seed": int(batch.sessions[f.slot].seed)}, f.slot)
         obs = batch.obs
         return ((obs.copy() if self.copy else obs), rewards.copy(), term.copy(), trunc.copy(),
                 infos)
 
 
 _NAN = float("nan")
+SEEDINGS = ("stream", "envs")
+
+
+def make_vector_env(num_envs: int, **kwargs: Any) -> VectorMultiWozEnv:
+    """The ``vector_entry_point`` of ``dpwa/MultiWOZ-v0``: ``gymnasium.make_vec(ENV_ID, n,
+    ...)`` gets a :class:`VectorMultiWozEnv` whose rows are seeded as n single envs
+    (``seeding="envs"``), so it steps exactly as Gymnasium's ``SyncVectorEnv`` of them with
+    same-step autoreset would; the other keywords are :class:`VectorMultiWozEnv`'s."""
+    kwargs.setdefault("seeding", "envs")
+    return VectorMultiWozEnv(num_envs, **kwargs)
 
 
 def _endless(seed: int) -> Iterator[int]:
