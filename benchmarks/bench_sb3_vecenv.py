@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from bench_env import MIRROR, build
 from rich.console import Console
 from rich.table import Table
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
-from bench_env import MIRROR, build
 from dpwa_cli.sim.env import MultiWozEnv, SimResources
 from dpwa_cli.sim.sb3 import dpwa_vec_env
 
