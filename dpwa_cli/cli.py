@@ -623,5 +623,10 @@ def inspect_state(
     console.print(f"system act: {rows.column('system_act')[0].as_py()}")
 
 
+# Last, once every command is registered: docstrings reflowed, so help reads as written.
+from dpwa_cli.help_text import reflow_app  # noqa: E402
+
+reflow_app(app)
+
 if __name__ == "__main__":
     app()

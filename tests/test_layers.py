@@ -28,7 +28,8 @@ ALLOWED = {
     "pipeline": {"multiwoz", "data", "sim", "reward", "agents", "report", "params",
                  "params_schema"},
     "judges": set(),
-    "cli": {"multiwoz", "data", "sim", "reward", "agents", "report", "params", "params_schema",
+    "help_text": set(),
+    "cli": {"help_text", "multiwoz", "data", "sim", "reward", "agents", "report", "params", "params_schema",
             "pipeline", "judges"},
 }
 
