@@ -333,15 +333,18 @@ stages:
           cache: false
       - reports/run:            # the run's params.yaml, dvc.lock and the report's revision
           cache: false
+      - reports/metrics:        # a small file per pair and reward model (success, turns, AUCs)
+          cache: false
     metrics:
-      - reports/metrics:        # headline numbers: a small file per pair and reward model
+      - reports/headline.json:  # the one metrics file: success by world and pair
           cache: false
 
-# `dvc metrics show` / `dvc metrics diff`: the report's headline numbers (a file per pair and
-# reward model). Stage summaries and per-seed files are plain outputs; name them to compare
-# them, e.g. `dvc metrics diff metrics/reward/gan-vae-full.json`.
+# `dvc metrics show` / `dvc metrics diff` / `dvc exp show`: the headline (success by world and
+# pair, one file, so the experiment table stays narrow; README: a `dvc exp show` recipe). Stage
+# summaries and per-pair files are plain outputs; name them to compare them, e.g.
+# `dvc metrics diff reports/metrics/dqn-gan-vae.json metrics/reward/gan-vae-full.json`.
 metrics:
-  - reports/metrics
+  - reports/headline.json
 
 plots:
   - DQN family success (Fig. 1):

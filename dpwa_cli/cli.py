@@ -623,6 +623,12 @@ def inspect_state(
     console.print(f"system act: {rows.column('system_act')[0].as_py()}")
 
 
+# Looking at runs (dpwa_cli/cli_runs.py): the pipeline's progress, experiments side by side.
+from dpwa_cli import cli_runs  # noqa: E402
+
+app.command("status")(one_line_errors(cli_runs.status))
+app.command("compare")(one_line_errors(cli_runs.compare))
+
 # Last, once every command is registered: docstrings reflowed, so help reads as written.
 from dpwa_cli.help_text import reflow_app  # noqa: E402
 

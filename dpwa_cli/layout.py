@@ -148,6 +148,7 @@ JUDGES_FILE = "judges.json"
 REPORT_CURVES_DIR = "curves"
 FIGURES_DIR = "figures"
 HEADLINE_DIR = "metrics"
+HEADLINE_FILE = "headline.json"  # the one file DVC shows as metrics: success by world and pair
 SEEDS_DIR = "seeds"  # every per-seed value the report's Claims test, a file per pair
 RUN_DIR = "run"  # the run the report was made from: its params, dvc.lock, provenance
 RUN_PARAMS_FILE = "params.yaml"

@@ -29,7 +29,9 @@ ALLOWED = {
                  "params_schema"},
     "judges": set(),
     "help_text": set(),
-    "cli": {"help_text", "multiwoz", "data", "sim", "reward", "agents", "report", "params", "params_schema",
+    "cli_runs": {"multiwoz", "data", "sim", "reward", "agents", "report", "params",
+                 "params_schema", "pipeline"},
+    "cli": {"help_text", "cli_runs", "multiwoz", "data", "sim", "reward", "agents", "report", "params", "params_schema",
             "pipeline", "judges"},
 }
 

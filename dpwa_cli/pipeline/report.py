@@ -17,6 +17,7 @@ from dpwa_cli.layout import (
     EVAL_DIR,
     FIGURES_DIR,
     HEADLINE_DIR,
+    HEADLINE_FILE,
     JUDGES_FILE,
     PRETRAIN_METRICS_FILE,
     REPORT_CURVES_DIR,
@@ -90,10 +91,12 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
                                         per_seed))
     summary = results.summary_metrics(evals, reward, data)
     metrics.write(out / REPORT_METRICS_FILE, summary)
+    files = results.headline_files(evals, reward)
     with atomic_path(out / HEADLINE_DIR) as tmp:
         tmp.mkdir()
-        for name, row in results.headline_files(evals, reward).items():
+        for name, row in files.items():
             metrics.write(tmp / json_file(name), row)
+    metrics.write(out / HEADLINE_FILE, results.headline(files))
     with atomic_path(out / SEEDS_DIR) as tmp:
         tmp.mkdir()
         summaries = claims.summaries_of(evals)

@@ -6,6 +6,7 @@ run continues from resume.pt (the outputs are DVC ``persist``).
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import replace
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from dpwa_cli.configs import from_mapping
 from dpwa_cli.errors import DpwaError, shown
 from dpwa_cli.layout import REWARD_MODELS, TRANSFER_GROUP, Layout, seed_dir_name
 from dpwa_cli.pipeline.executor import run_jobs
+from dpwa_cli.pipeline.progress import SeedWatch
 from dpwa_cli.pipeline.runs import RunInputs, SeedJob, train_seed
 from dpwa_cli.sim.world import get_world, goal_model_name
 
@@ -149,9 +151,12 @@ def train_pair(p: dict, pair: str, layout: Layout, *, seeds: list[int] | None = 
     {seed: summary}."""
     jobs = jobs_for(p, pair, seeds or seeds_from(p), layout, pair_dir)
     how = execution(p, workers)
-    results = run_jobs(train_seed, jobs, executor=executor or how["executor"],
-                       workers=how["workers"], log_dir=jobs[0].out_dir.parent / "submitit",
-                       progress=progress, label=f"train {pair}")
+    # per-seed progress read from the seeds' curves (it writes nothing, so changes nothing)
+    with SeedWatch(pair, {job.seed: job.out_dir for job in jobs}, jobs[0].config.max_frames) \
+            if progress else contextlib.nullcontext():
+        results = run_jobs(train_seed, jobs, executor=executor or how["executor"],
+                           workers=how["workers"], log_dir=jobs[0].out_dir.parent / "submitit",
+                           progress=False, label=f"train {pair}")
     return {str(job.seed): result for job, result in zip(jobs, results, strict=True)}
 
 

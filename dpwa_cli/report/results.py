@@ -131,5 +131,18 @@ def headline_files(evals: Mapping[str, Mapping],
     return out
 
 
+def headline(files: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, float]]:
+    """``reports/headline.json``, the one file DVC declares as metrics: {world: {pair: success}}
+    from the per-pair :func:`headline_files` (their ``success_<world>``), so ``dvc exp show``
+    has a short column per world and pair (``paper.dqn-gan-vae``) and ``dpwa compare`` reads
+    every world's success through DVC."""
+    out: dict[str, dict[str, float]] = {}
+    for name, row in sorted(files.items()):
+        for key, v in sorted(row.items()):
+            if key.startswith("success_") and _is_number(v):
+                out.setdefault(key.removeprefix("success_"), {})[name] = v
+    return out
+
+
 def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and v == v
