@@ -200,7 +200,8 @@ class SeedWatch:
             self._progress = Progress(
                 TextColumn("{task.description}"), BarColumn(bar_width=24),
                 TextColumn("{task.fields[line]}"),
-                console=Console(file=self.stream), auto_refresh=False, transient=False)
+                console=Console(file=self.stream, force_terminal=True),
+                auto_refresh=False, transient=False)
             self._progress.start()
             for seed in self.seed_dirs:
                 self._tasks[seed] = self._progress.add_task(
