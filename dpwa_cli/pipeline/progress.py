@@ -1,4 +1,4 @@
-"""How far training is, read from what the trainers already write (docs/design.md §3).
+"""How far training is, read from what the trainers already write (docs/design.md §2).
 
 A seed's ``curve.tsv`` gets a row at every evaluation (frames, success, ...) and is rewritten
 atomically, and ``last.pt`` appears when the seed finishes; nothing here writes a file, so

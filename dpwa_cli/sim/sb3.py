@@ -1,5 +1,5 @@
 """Stable-Baselines3 over the batched simulator: ``PPO("MlpPolicy", dpwa_vec_env(n=8, ...))``
-trains on n dialogues stepped in one process (docs/design.md §3).
+trains on n dialogues stepped in one process (docs/design.md §2).
 
 SB3 takes its own ``VecEnv``, not a Gymnasium vector env, so :class:`DpwaVecEnv` is a thin
 adapter over :class:`~dpwa_cli.sim.vector.VectorMultiWozEnv`: no SB3 code is copied, only its

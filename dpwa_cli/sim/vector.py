@@ -13,7 +13,7 @@ terminal state is in ``infos["final_obs"]`` and the episode metrics in ``infos["
 as the book rate of a goal without bookings, are NaN there), and the next episode's seed in
 ``infos["episode_seed"]``. ``gymnasium.make_vec("dpwa/MultiWOZ-v0", n)`` builds it through
 :func:`make_vector_env`, seeded row by row as N :class:`~dpwa_cli.sim.env.MultiWozEnv` in a
-``SyncVectorEnv`` with same-step autoreset would be (docs/design.md §3).
+``SyncVectorEnv`` with same-step autoreset would be (docs/design.md §2).
 """
 
 from __future__ import annotations
