@@ -7,7 +7,7 @@
 
 All three are wrapped in ``VecMonitor`` and trained by the same PPO (``n_steps`` per env, the
 same seed and network, one torch thread), after a warm-up run of each that fills the
-simulator's memo caches; the runs alternate ``--repeats`` times and the table reports each
+simulator's memo caches; the runs alternate ``--repeats`` times (the order rotating) and the table reports each
 VecEnv's median frames/s and its ratio to ``DummyVecEnv`` (the machine is noisy: compare the
 ratios). A second column times the VecEnv alone (``step`` with uniformly random actions, no
 learner), the part of a PPO frame the three differ in. The env is the paper's world built from the mirror, as in bench_env.py.
@@ -87,8 +87,8 @@ def main() -> None:
         frames_per_second(kind, args.n, res, args.n * args.n_steps, args.n_steps)
     rates: dict[str, list[float]] = {k: [] for k in KINDS}
     steps: dict[str, list[float]] = {k: [] for k in KINDS}
-    for _ in range(args.repeats):
-        for kind in KINDS:
+    for r in range(args.repeats):
+        for kind in KINDS[r % 3:] + KINDS[:r % 3]:  # each kind first in turn (a drifting load)
             rates[kind].append(frames_per_second(kind, args.n, res, args.frames, args.n_steps))
             steps[kind].append(step_frames_per_second(kind, args.n, res, args.frames))
     base = statistics.median(rates["DummyVecEnv"])
