@@ -168,13 +168,15 @@ class _Seen:
     first: tuple[float, int] | None = None
     last: tuple[float, int] | None = None
     reported: bool = False
+    printed: int | None = None  # the frames of its last plain line
 
 
 @dataclass
 class SeedWatch:
     """Per-seed progress of a running train stage, polled from the seeds' files every
-    ``poll`` seconds in a thread of its own: rich bars on a terminal; else one plain line per
-    seed every ``plain_every`` seconds and when a seed finishes. Use as a context manager
+    ``poll`` seconds in a thread of its own: rich bars on a terminal; else, every
+    ``plain_every`` seconds, a plain line per seed that moved since its last line, and one when
+    a seed finishes. Use as a context manager
     around the training."""
 
     label: str
@@ -262,9 +264,10 @@ class SeedWatch:
         for s in states:
             seen = self._seen[s.seed]
             newly_done = s.done and not seen.reported
-            if (due and s.frames is not None and not seen.reported) or newly_done:
+            moved = s.frames is not None and s.frames != seen.printed and not seen.reported
+            if (due and moved) or newly_done:
                 print(f"{self.label} seed {s.seed}: {self.line(s)}", file=self.stream,
                       flush=True)
-                seen.reported = s.done
+                seen.reported, seen.printed = s.done, s.frames
         if due:
             self._last_plain = now
