@@ -32,7 +32,9 @@ def status(params: Annotated[Path, typer.Option("--params", help="Parameter file
 
     root = find_root(Path.cwd())
     p = params_io.load(params if params.is_absolute() or params.exists() else root / params)
-    console.print(status_table(pipeline_status(p, Layout(root))))
+    from dpwa_cli.pipeline.train import execution
+
+    console.print(status_table(pipeline_status(p, Layout(root)), execution(p)["workers"]))
 
 
 def compare(

@@ -69,6 +69,12 @@ def test_read_seed_rates_from_the_curve_and_best_times(tmp_path: Path) -> None:
     assert (s.state, s.frames, s.success, s.rate, s.remaining) == ("in flight", 400, 0.1, 50.0,
                                                                    200)
     assert run_eta([pair_status("p", {0: d, 1: tmp_path / "seed1"}, BUDGET)]) == (800, 50.0, 16.0)
+    (d / "last.pt").write_bytes(b"")  # finished: between stages, the done seeds' rates count
+    (d / "curve.tsv").write_text("frames\tsuccess\treturn\n0\t0.5\t1\n600\t0.1\t0\n")
+    os.utime(d / "curve.tsv", (1012.0, 1012.0))
+    assert read_seed(d, 0, BUDGET).state == "done"
+    assert run_eta([pair_status("p", {0: d, 1: tmp_path / "seed1"}, BUDGET)], workers=2) == (
+        600, 100.0, 6.0)
     (d / "curve.tsv").write_text("frames\tsuccess\treturn\n0\t0.5\t1\n400\t0.6\t0\n")
     assert read_seed(d, 0, BUDGET).rate is None  # the best is the latest: one time known
     (d / "curve.tsv").write_text("frames\tsucc")  # unreadable: not started, never an error

@@ -117,13 +117,18 @@ def pair_status(pair: str, seed_dirs: Mapping[int, Path], budget: int) -> PairSt
     return PairStatus(pair, tuple(read_seed(d, s, budget) for s, d in sorted(seed_dirs.items())))
 
 
-def run_eta(pairs: Sequence[PairStatus]) -> tuple[int, float | None, float | None]:
+def run_eta(pairs: Sequence[PairStatus], workers: int = 1
+            ) -> tuple[int, float | None, float | None]:
     """(frames left, measured frames/s, seconds left) of a run: the frames its unfinished seeds
-    still need over the summed rate of the seeds in flight (they run side by side), or, with
-    none measured, None."""
+    still need over the summed rate of the seeds in flight (they run side by side); with none
+    in flight (between stages), over ``workers`` seeds at the finished seeds' mean rate; with
+    no rate measured, None."""
     left = sum(s.remaining for p in pairs for s in p.seeds)
     rates = [s.rate for p in pairs for s in p.of("in flight") if s.rate]
     rate = sum(rates) if rates else None
+    if rate is None:
+        finished = [s.rate for p in pairs for s in p.of("done") if s.rate]
+        rate = sum(finished) / len(finished) * workers if finished else None
     return left, rate, (left / rate if rate else (0.0 if left == 0 else None))
 
 
@@ -141,9 +146,9 @@ def _success(value: float | None) -> str:
     return "—" if value is None else f"{value:.3f}"
 
 
-def status_table(pairs: Sequence[PairStatus], now: float | None = None) -> Table:
-    """``dpwa status``'s table: a row per pair, and the run's ETA in the caption."""
-    now = time.time() if now is None else now
+def status_table(pairs: Sequence[PairStatus], workers: int = 1) -> Table:
+    """``dpwa status``'s table: a row per pair, and the run's ETA in the caption (``workers``:
+    how many seeds run side by side, for :func:`run_eta`)."""
     table = Table("pair", "done", "in flight (seed: frames, success)", "waiting", "ETA",
                   title="training progress (from the seeds' curves)")
     for p in pairs:
@@ -155,7 +160,7 @@ def status_table(pairs: Sequence[PairStatus], now: float | None = None) -> Table
             str(len(p.of("waiting"))) if p.of("waiting") else "—",
             duration(max((s.remaining / s.rate for s in flight if s.rate), default=None))
             if flight else ("done" if not p.of("waiting") else "—"))
-    left, rate, eta = run_eta(pairs)
+    left, rate, eta = run_eta(pairs, workers)
     total = sum(s.budget for p in pairs for s in p.seeds)
     table.caption = (f"run: {total - left:,} of {total:,} frames; "
                      + (f"{rate:,.0f} frames/s measured; ETA {duration(eta)}" if rate else
