@@ -22,7 +22,6 @@ from dpwa_cli.cli import app
 from dpwa_cli.layout import BASELINES, PAIRS
 from tests.helpers import REPO, repo_params
 
-pytestmark = pytest.mark.slow
 README = (REPO / "README.md").read_text()
 NAMES = [*PAIRS, *BASELINES]
 
@@ -89,6 +88,7 @@ def _recipe() -> list[str]:
     return shlex.split(lines[0])
 
 
+@pytest.mark.slow
 def test_the_readme_recipe_prints_no_ellipsis_at_120_columns(study: Path) -> None:
     out = _run(study, sys.executable, "-m", "dvc", *_recipe()[1:], "--no-pager")
     assert "…" not in out, out
@@ -102,6 +102,7 @@ def test_the_readme_recipe_prints_no_ellipsis_at_120_columns(study: Path) -> Non
         assert f"{frames}" in row and f"{success(frames, i, 'paper'):g}" in row, row
 
 
+@pytest.mark.slow
 def test_compare_puts_the_experiments_side_by_side(study: Path, monkeypatch) -> None:
     monkeypatch.chdir(study)
     result = CliRunner().invoke(app, ["compare", "frames-20k", "frames-40k"],
@@ -119,6 +120,7 @@ def test_compare_puts_the_experiments_side_by_side(study: Path, monkeypatch) -> 
     assert "frames-20k" in header and "frames-40k" in header and "convlab2" in header
 
 
+@pytest.mark.slow
 def test_compare_without_names_takes_every_experiment_and_refuses_unknown(study: Path,
                                                                          monkeypatch) -> None:
     monkeypatch.chdir(study)
@@ -137,3 +139,30 @@ def test_the_report_declares_only_the_headline_as_metrics() -> None:
     declared = [next(iter(m)) if isinstance(m, dict) else m
                 for m in dvc["stages"]["report"]["metrics"]]
     assert declared == ["reports/headline.json"]
+
+
+def test_select_and_differing_params_on_exp_show_rows() -> None:
+    """The selection and the differing params, on rows of dvc.api.exp_show's shape."""
+    from dpwa_cli.errors import DpwaError
+    from dpwa_cli.pipeline.compare import compare_table, differing, select
+
+    rows = [{"Experiment": None, "rev": "workspace", "typ": "baseline", "train.frames": 40000.0,
+             "base.seed": 0.0, "paper.dqn-human": 0.5},
+            {"Experiment": "a", "rev": "1234567", "typ": "branch_base", "train.frames": 20000.0,
+             "base.seed": 0.0, "paper.dqn-human": 0.25, "convlab2.dqn-human": 0.125},
+            {"Experiment": "b", "rev": "89abcde", "typ": "branch_commit",
+             "train.frames": 40000.0, "base.seed": 0.0, "paper.dqn-human": "!"}]
+    assert [r["rev"] for r in select(rows, [])] == ["1234567", "89abcde"]
+    assert [r["rev"] for r in select(rows, ["89ab", "workspace", "a"])] == [
+        "89abcde", "workspace", "1234567"]
+    with pytest.raises(DpwaError, match="experiment 'c': no experiment"):
+        select(rows, ["c"])
+    assert differing(rows, ["train.frames", "base.seed"]) == {
+        "train.frames": [40000.0, 20000.0, 40000.0]}
+    table = compare_table(rows[1:], ["train.frames", "base.seed"])
+    assert [c.header for c in table.columns] == ["pair", "a\npaper", "a\nconvlab2", "b\npaper",
+                                                 "b\nconvlab2"]
+    cells = [list(c.cells) for c in table.columns]
+    assert [row[0] for row in zip(*cells, strict=True)] == ["train.frames", "dqn-human"]
+    assert list(zip(*cells, strict=True))[1] == ("dqn-human", "0.250", "0.125", "—", "—")
+    assert list(zip(*cells, strict=True))[0] == ("train.frames", "20,000", "", "40,000", "")

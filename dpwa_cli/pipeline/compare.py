@@ -87,11 +87,19 @@ def differing(rows: Sequence[Mapping[str, Any]], param_keys: Sequence[str]) -> d
 
 
 def _cell(v: Any) -> str:
-    if isinstance(v, float) and not isinstance(v, bool):
-        return f"{v:.3f}" if v != int(v) or abs(v) < 1 else f"{v:,.0f}"
-    if v in (None, "!", ""):
-        return "—"
-    return str(v)
+    """A success rate (3 decimals); ``—`` where the experiment has none (DVC's ``!``)."""
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return f"{v:.3f}"
+    return "—" if v in (None, "!", "") else str(v)
+
+
+def _param(v: Any) -> str:
+    """A parameter's value as written (DVC's API gives numbers as floats: 20000.0 is 20,000)."""
+    if isinstance(v, float) and v.is_integer():
+        return f"{int(v):,}"
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return f"{v:,}" if isinstance(v, int) else f"{v:g}"
+    return "—" if v is None else str(v)
 
 
 def compare_table(rows: Sequence[Mapping[str, Any]], param_keys: Sequence[str]) -> Table:
@@ -104,7 +112,7 @@ def compare_table(rows: Sequence[Mapping[str, Any]], param_keys: Sequence[str]) 
                         f"{HEADLINE_PATH})")
     for key, values in differing(rows, param_keys).items():
         table.add_row(key, *[v for value in values for v in
-                             [_cell(value), *([""] * (len(worlds) - 1))]], style="bold")
+                             [_param(value), *([""] * (len(worlds) - 1))]], style="bold")
     table.add_section()
     for pair in [*PAIRS, *BASELINES]:
         cells = [_headline(r, w, pair) for r in rows for w in worlds]
