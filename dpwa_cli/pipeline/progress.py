@@ -163,8 +163,9 @@ def status_table(pairs: Sequence[PairStatus], workers: int = 1) -> Table:
     left, rate, eta = run_eta(pairs, workers)
     total = sum(s.budget for p in pairs for s in p.seeds)
     table.caption = (f"run: {total - left:,} of {total:,} frames; "
-                     + (f"{rate:,.0f} frames/s measured; ETA {duration(eta)}" if rate else
-                        "done" if left == 0 else "no rate measured yet (ETA —)"))
+                     + ("done" if left == 0 else
+                        f"{rate:,.0f} frames/s measured; ETA {duration(eta)}" if rate else
+                        "no rate measured yet (ETA —)"))
     return table
 
 
