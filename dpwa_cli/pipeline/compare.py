@@ -107,9 +107,11 @@ def compare_table(rows: Sequence[Mapping[str, Any]], param_keys: Sequence[str]) 
     worlds = worlds_of(rows)
     if not worlds:
         raise DpwaError(f"no experiment has {HEADLINE_PATH} (run the pipeline: `dvc exp run`)")
-    table = Table("pair", *[f"{label(r)}\n{w}" for r in rows for w in worlds],
-                  title="success by experiment and world (dvc.api.exp_show; "
-                        f"{HEADLINE_PATH})")
+    table = Table("pair", title="success by experiment and world (dvc.api.exp_show; "
+                                f"{HEADLINE_PATH})")
+    for r in rows:
+        for w in worlds:
+            table.add_column(f"{label(r)}\n{w}", justify="right")
     for key, values in differing(rows, param_keys).items():
         table.add_row(key, *[v for value in values for v in
                              [_param(value), *([""] * (len(worlds) - 1))]], style="bold")
