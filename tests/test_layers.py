@@ -28,7 +28,10 @@ ALLOWED = {
     "pipeline": {"multiwoz", "data", "sim", "reward", "agents", "report", "params",
                  "params_schema"},
     "judges": set(),
-    "cli": {"multiwoz", "data", "sim", "reward", "agents", "report", "params", "params_schema",
+    "help_text": set(),
+    "cli_runs": {"multiwoz", "data", "sim", "reward", "agents", "report", "params",
+                 "params_schema", "pipeline"},
+    "cli": {"help_text", "cli_runs", "multiwoz", "data", "sim", "reward", "agents", "report", "params", "params_schema",
             "pipeline", "judges"},
 }
 

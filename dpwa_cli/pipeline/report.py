@@ -20,6 +20,7 @@ from dpwa_cli.layout import (
     EVAL_DIR,
     FIGURES_DIR,
     HEADLINE_DIR,
+    HEADLINE_FILE,
     JUDGES_FILE,
     NAMED,
     PRETRAIN_METRICS_FILE,
@@ -108,8 +109,10 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
         summary = results.summary_metrics(evals, reward, data)
         metrics.write(tmp / REPORT_METRICS_FILE, summary)
         (tmp / HEADLINE_DIR).mkdir()
-        for name, row in results.headline_files(evals, reward).items():
+        files = results.headline_files(evals, reward)
+        for name, row in files.items():
             metrics.write(tmp / HEADLINE_DIR / json_file(name), row)
+        metrics.write(tmp / HEADLINE_FILE, results.headline(files))
         (tmp / SEEDS_DIR).mkdir()
         summaries = claims.summaries_of(evals)
         for pair, measures in per_seed.items():
@@ -127,7 +130,7 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
 
 #: what the report writes inside reports/ (everything else there is carried over untouched)
 REPORT_OUTPUTS = (RESULTS_FILE, FIGURES_DIR, REPORT_CURVES_DIR, REPORT_METRICS_FILE,
-                  HEADLINE_DIR, SEEDS_DIR, RUN_DIR)
+                  HEADLINE_DIR, HEADLINE_FILE, SEEDS_DIR, RUN_DIR)
 
 
 def _carry_over(out: Path, tmp: Path) -> None:
