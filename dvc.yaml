@@ -256,12 +256,15 @@ stages:
   evaluate:
     foreach: ${pairs}
     do:
-      cmd: python -m stages.evaluate --pair ${key} --out metrics/eval/${key}.json
+      cmd: >-
+        python -m stages.evaluate --pair ${key} --out metrics/eval/${key}.json
+        --dialogues metrics/dialogues/${key}.parquet
       deps:
         - stages/evaluate.py
         - metrics/params.json   # the params stage passed
         - dpwa_cli/pipeline/evaluate.py
         - dpwa_cli/pipeline/runs.py
+        - dpwa_cli/failures       # the failure causes and the per-dialogue table
         - models/policy/${key}
         - data/goals
       params:
@@ -273,15 +276,19 @@ stages:
         - evaluate
       outs:
         - metrics/eval/${key}.json     # per-seed and per-world details, read by report (cached)
+        - metrics/dialogues/${key}.parquet   # every dialogue: verdict and failure causes (cached)
 
   baseline:
     foreach: [rule, random, supervised-warmup]
     do:
-      cmd: python -m stages.evaluate --baseline ${item} --out metrics/eval/${item}.json
+      cmd: >-
+        python -m stages.evaluate --baseline ${item} --out metrics/eval/${item}.json
+        --dialogues metrics/dialogues/${item}.parquet
       deps:
         - stages/evaluate.py
         - metrics/params.json   # the params stage passed
         - dpwa_cli/pipeline/evaluate.py
+        - dpwa_cli/failures
         - dpwa_cli/sim
         - dpwa_cli/multiwoz
         - data/vocab
@@ -295,6 +302,7 @@ stages:
         - evaluate
       outs:
         - metrics/eval/${item}.json
+        - metrics/dialogues/${item}.parquet
 
   report:
     cmd: >-
@@ -306,6 +314,7 @@ stages:
       - dpwa_cli/pipeline/report.py
       - dpwa_cli/report
       - metrics/eval            # all evaluate@* and baseline@* outputs
+      - metrics/dialogues       # their per-dialogue tables (why dialogues fail)
       - metrics/reward
       - metrics/data.json
       - metrics/pretrain.json

@@ -139,6 +139,7 @@ DATA_METRICS_FILE = "data.json"
 PRETRAIN_METRICS_FILE = "pretrain.json"
 TRANSFER_METRICS_FILE = "transfer.json"
 EVAL_DIR = "eval"  # an evaluate@/baseline@ result per pair or baseline
+DIALOGUES_DIR = "dialogues"  # an evaluate@/baseline@ per-dialogue table per pair or baseline
 REWARD_METRICS_DIR = "reward"  # a reward@ stage's summary per reward model
 #: the report's directory (reports/): the document, every summary number, the judges' results
 #: (an input), the mean curves, the figures and the headline metrics
@@ -318,6 +319,14 @@ class Layout:
 
     def eval_metrics(self, name: str) -> Path:
         return self.eval_dir / json_file(name)
+
+    @property
+    def dialogues_dir(self) -> Path:
+        """Every evaluate@ and baseline@ stage's per-dialogue table (dpwa_cli/failures/table.py)."""
+        return self.metrics_dir / DIALOGUES_DIR
+
+    def dialogue_table(self, name: str) -> Path:
+        return self.dialogues_dir / table_file(name)
 
     @property
     def reports_dir(self) -> Path:

@@ -22,14 +22,15 @@ ALLOWED = {
     "sim": {"multiwoz", "data"},
     "reward": {"multiwoz", "data"},
     "agents": {"multiwoz", "data", "sim", "reward"},
+    "failures": {"multiwoz", "sim"},
     "report": set(),
     "params_schema": {"multiwoz", "sim"},
     "params": {"params_schema"},
-    "pipeline": {"multiwoz", "data", "sim", "reward", "agents", "report", "params",
+    "pipeline": {"multiwoz", "data", "sim", "reward", "agents", "failures", "report", "params",
                  "params_schema"},
     "judges": set(),
-    "cli": {"multiwoz", "data", "sim", "reward", "agents", "report", "params", "params_schema",
-            "pipeline", "judges"},
+    "cli": {"multiwoz", "data", "sim", "reward", "agents", "failures", "report", "params",
+            "params_schema", "pipeline", "judges"},
 }
 
 

@@ -119,8 +119,8 @@ def test_stage_outputs_are_the_layouts_paths(dvc: dict) -> None:
         "pretrain": lambda n: [LAYOUT.pretrain_dir, LAYOUT.pretrain_metrics],
         "transfer": lambda n: [LAYOUT.transfer_metrics],
         "train": lambda n: [LAYOUT.pair_dir(n["key"]), LAYOUT.train_metrics(n["key"])],
-        "evaluate": lambda n: [LAYOUT.eval_metrics(n["key"])],
-        "baseline": lambda n: [LAYOUT.eval_metrics(n["item"])],
+        "evaluate": lambda n: [LAYOUT.eval_metrics(n["key"]), LAYOUT.dialogue_table(n["key"])],
+        "baseline": lambda n: [LAYOUT.eval_metrics(n["item"]), LAYOUT.dialogue_table(n["item"])],
     }
     assert set(dvc["stages"]) == {*expected, "report"}
     for name, paths in expected.items():

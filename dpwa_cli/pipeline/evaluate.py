@@ -1,7 +1,9 @@
 """The evaluate and baseline stages' logic: each seed's best policy on fresh simulated dialogues.
 
 The result holds per-seed values and the mean ± std over seeds, in every evaluation world. The
-baselines (``rule``, ``random`` and ``supervised-warmup``) are evaluated on the same goals.
+baselines (``rule``, ``random`` and ``supervised-warmup``) are evaluated on the same goals. Every
+dialogue is also recorded, with its verdict and failure causes, as a row of the pair's
+per-dialogue table (:mod:`dpwa_cli.failures.table`); recording changes no number.
 """
 
 from __future__ import annotations
@@ -13,18 +15,24 @@ from dpwa_cli import params
 from dpwa_cli.agents import registry
 from dpwa_cli.agents.checkpoint import POLICY_FORMAT, RunFiles, load_checkpoint, load_policy
 from dpwa_cli.agents.evaluation import run_episodes
+from dpwa_cli.atomic import lock
 from dpwa_cli.errors import DpwaError, shown
+from dpwa_cli.failures import table as dialogue_table
+from dpwa_cli.failures.record import DialogueRecorder, play_recorded
 from dpwa_cli.layout import BASELINES, Layout
 from dpwa_cli.pipeline.executor import run_jobs
 from dpwa_cli.pipeline.runs import (
-    evaluate_seed,
+    EVAL_KEYS,
+    FINAL_EVAL_SEED_BASE,
+    SeedJob,
     final_eval_seeds,
     make_env_fn,
+    recover,
     summarise,
 )
 from dpwa_cli.pipeline.train import env_inputs, execution, inputs_for, jobs_for, seeds_from
 from dpwa_cli.sim.env import SimResources
-from dpwa_cli.sim.session import aggregate, derive_seed, random_policy, rule_policy, run_episode
+from dpwa_cli.sim.session import aggregate, derive_seed, random_policy, rule_policy
 from dpwa_cli.sim.world import get_world
 
 
@@ -55,23 +63,49 @@ def _with_worlds(head: dict, by_world: dict[str, dict]) -> dict:
 def evaluate_pair(p: dict, pair: str, layout: Layout, seeds: list[int] | None = None,
                   workers: int | None = None, progress: bool = True) -> dict:
     """Mean ± std over seeds of the best checkpoints of ``pair``, in every evaluation world."""
+    return evaluate_pair_dialogues(p, pair, layout, seeds, workers, progress)[0]
+
+
+def evaluate_seed_recorded(job: SeedJob) -> tuple[dict, list[dict]]:
+    """``runs.evaluate_seed`` (the same summary, computed by the same loop) and the table rows
+    of its dialogues in ``job.inputs.world``."""
+    files = RunFiles(job.out_dir)
+    if not files.best.exists():
+        with lock(job.out_dir, f"a trainer of {job.pair} seed {job.seed}"):
+            recover(job.out_dir)  # a retraining killed while it moved in
+    if not files.best.exists():
+        raise DpwaError(f"{files.best}: no trained policy (run `dvc repro train@{job.pair}`)")
+    policy, payload = load_policy(files.best)
+    env = DialogueRecorder(make_env_fn(job.inputs)(0))
+    result = run_episodes(policy, env, job.eval_seeds)
+    summary = {"frames": payload.get("frames"), **{k: result.get(k) for k in EVAL_KEYS}}
+    return summary, dialogue_table.rows_of(env.played, job.seed, job.inputs.world or "dpwa",
+                                           FINAL_EVAL_SEED_BASE)
+
+
+def evaluate_pair_dialogues(p: dict, pair: str, layout: Layout, seeds: list[int] | None = None,
+                            workers: int | None = None, progress: bool = True
+                            ) -> tuple[dict, list[dict]]:
+    """:func:`evaluate_pair`'s result and the rows of every dialogue it played."""
     spec = registry.pair_from_name(pair)
     ctx = context(p)
     eval_seeds = final_eval_seeds(ctx["dialogues"])
     base = jobs_for(p, pair, seeds or seeds_from(p), layout)
     by_world: dict[str, dict] = {}
+    rows: list[dict] = []
     for world in eval_worlds(p):
         inputs = inputs_for(p, spec, layout, world=world)
         jobs = [replace(j, eval_seeds=eval_seeds, inputs=inputs) for j in base]
-        results = run_jobs(evaluate_seed, jobs, executor="local",
+        results = run_jobs(evaluate_seed_recorded, jobs, executor="local",
                            workers=execution(p, workers)["workers"],
                            progress=progress, label=f"evaluate {pair} ({world})")
-        per_seed = {str(j.seed): r for j, r in zip(jobs, results, strict=True)}
+        per_seed = {str(j.seed): r for j, (r, _) in zip(jobs, results, strict=True)}
+        rows += [row for _, seed_rows in results for row in seed_rows]
         mean, std = summarise(per_seed)
         by_world[world] = {"per_seed": per_seed, "mean": mean, "std": std}
     return _with_worlds({"pair": pair, "agent": spec.agent, "reward": spec.reward,
                          "frames": trained_frames([j.out_dir for j in base], pair),
-                         "seeds": [j.seed for j in base], **ctx}, by_world)
+                         "seeds": [j.seed for j in base], **ctx}, by_world), rows
 
 
 def trained_frames(out_dirs: list[Path], pair: str) -> int:
@@ -92,35 +126,46 @@ def trained_frames(out_dirs: list[Path], pair: str) -> int:
 
 def evaluate_baseline(p: dict, name: str, layout: Layout) -> dict:
     """The rule policy, the uniform random policy, or the supervised warm start (PPO's start)."""
+    return evaluate_baseline_dialogues(p, name, layout)[0]
+
+
+def evaluate_baseline_dialogues(p: dict, name: str, layout: Layout) -> tuple[dict, list[dict]]:
+    """:func:`evaluate_baseline`'s result and the rows of every dialogue it played."""
     if name not in BASELINES:
         raise DpwaError(f"--baseline {shown(name)}: expected one of {', '.join(BASELINES)}")
     ctx = context(p)
-    by_world = {w: _baseline_in(p, name, w, final_eval_seeds(ctx["dialogues"]), layout)
-                for w in eval_worlds(p)}
+    by_world, rows = {}, []
+    for w in eval_worlds(p):
+        by_world[w], world_rows = _baseline_in(p, name, w, final_eval_seeds(ctx["dialogues"]),
+                                               layout)
+        rows += world_rows
     return _with_worlds({"pair": name, "agent": name, "reward": None, "frames": 0,
-                         "seeds": [0], **ctx}, by_world)
+                         "seeds": [0], **ctx}, by_world), rows
 
 
 def _baseline_in(p: dict, name: str, world: str, eval_seeds: tuple[int, ...],
-                 layout: Layout) -> dict:
+                 layout: Layout) -> tuple[dict, list[dict]]:
     inputs = env_inputs(p, layout, world)
     if name == "supervised-warmup":
         path = layout.warm_start
         if not path.exists():
             raise DpwaError(f"{path}: no warm-start policy (run `dvc repro pretrain`)")
         policy, payload = load_policy(path)
-        result = run_episodes(policy, make_env_fn(inputs)(0), eval_seeds)
+        env = DialogueRecorder(make_env_fn(inputs)(0))
+        result = run_episodes(policy, env, eval_seeds)
+        played = env.played
     elif name in ("rule", "random"):
         res = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model,
                                 world=inputs.world)
         session = res.session()
         rule = rule_policy(res.db) if name == "rule" else None
-        episodes = [run_episode(session, s, rule or random_policy(derive_seed(s, "policy"),
+        played = [play_recorded(session, s, rule or random_policy(derive_seed(s, "policy"),
                                                                     len(res.vocab)))
-                    for s in eval_seeds]
-        result = aggregate(episodes)
+                  for s in eval_seeds]
+        result = aggregate([e.metrics for e in played])
     else:
         raise DpwaError(f"--baseline {shown(name)}: expected one of {', '.join(BASELINES)}")
     keys = ("success", "complete", "inform_f1", "book_rate", "turns", "system_actions")
     values = {k: result.get(k) for k in keys}
-    return {"per_seed": {"0": values}, "mean": values, "std": dict.fromkeys(keys, 0.0)}
+    return ({"per_seed": {"0": values}, "mean": values, "std": dict.fromkeys(keys, 0.0)},
+            dialogue_table.rows_of(played, 0, world, FINAL_EVAL_SEED_BASE))
