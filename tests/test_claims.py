@@ -1,45 +1,31 @@
-"""The Claims section: Welch's t-test and the Student-t distribution against reference values
-(scipy 1.17's ``scipy.stats.t.sf``, ``scipy.special.betainc`` and ``ttest_ind(equal_var=False)``,
-computed once and written here), and the verdicts on hand-made per-seed success rates."""
+"""The Claims section: Welch's t-test (scipy) against reference values and against the
+hand-written incomplete beta it replaced (``tests/fixtures/welch_before.json``), the verdicts on
+hand-made per-seed success rates, and the probability of improvement beside each test."""
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import pytest
 
 from dpwa_cli.report import claims, stats
 from dpwa_cli.report.claims import FAILS, HOLDS, NOT_RUN, NOT_SIGNIFICANT, TOO_FEW, Comparison
 
-# (t, df, scipy.stats.t.sf(t, df))
-T_SF = [(0.0, 3, 0.5), (1.0, 1, 0.25), (2.0, 5, 0.050969739414929174),
-        (-1.5, 7.3, 0.912218453598457), (3.5, 13.7, 0.0018204806746017401),
-        (10, 2.5, 0.0022207478836537117), (0.3, 100, 0.3823999401501518),
-        (-4, 4, 0.9919349550499538)]
-# (a, b, x, scipy.special.betainc(a, b, x))
-BETAINC = [(0.5, 0.5, 0.3, 0.36901011956554536), (2, 3, 0.4, 0.5247999999999999),
-           (10, 0.5, 0.9, 0.15164090963470994), (50, 0.5, 0.99, 0.3173043978741973)]
+BEFORE = json.loads((Path(__file__).parent / "fixtures" / "welch_before.json").read_text())
 
 
-@pytest.mark.parametrize("t, df, expected", T_SF)
-def test_t_survival_matches_reference(t, df, expected):
-    assert stats.t_sf(t, df) == pytest.approx(expected, rel=1e-10, abs=1e-14)
-
-
-@pytest.mark.parametrize("a, b, x, expected", BETAINC)
-def test_incomplete_beta_matches_reference(a, b, x, expected):
-    assert stats.betainc(a, b, x) == pytest.approx(expected, rel=1e-10)
-
-
-def test_t_distribution_limits_and_errors():
-    assert stats.t_sf(math.inf, 3) == 0.0 and stats.t_sf(-math.inf, 3) == 1.0
-    assert stats.t_sf(1.7, 4) + stats.t_sf(-1.7, 4) == pytest.approx(1.0, abs=1e-15)
-    # df = 1 is the Cauchy distribution: P(T > t) = 1/2 - atan(t)/pi
-    assert stats.t_sf(2.5, 1) == pytest.approx(0.5 - math.atan(2.5) / math.pi, rel=1e-12)
-    with pytest.raises(ValueError):
-        stats.t_sf(1.0, 0)
-    with pytest.raises(ValueError):
-        stats.betainc(1.0, 1.0, 1.5)
+def test_welch_p_values_agree_with_the_hand_written_ones():
+    """scipy's one-sided Welch p-values are the hand-written incomplete beta's to 1e-6, so no
+    verdict moves (205 samples of 2-8 seeds, p down to 1e-10)."""
+    assert len(BEFORE["cases"]) > 200
+    for case in BEFORE["cases"]:
+        w = stats.welch(case["a"], case["b"])
+        assert abs(w.p_greater - case["p_greater"]) < 1e-6, case
+        assert abs(w.p_less - case["p_less"]) < 1e-6, case
+        assert w.t == pytest.approx(case["t"], rel=1e-9) and w.df == pytest.approx(case["df"],
+                                                                                   rel=1e-9)
 
 
 def test_welch_matches_reference():
@@ -214,11 +200,39 @@ def test_claims_section_rows():
     assert first[1] == "DQN(GAN-VAE) > dqn-gan-ae" and first[2] == "final"
     assert first[3] == "0.960 ± 0.012 (8)"
     assert first[5] == f"{w.diff:+.3f}" and first[6] == f"{w.t:.2f} ({w.df:.1f})"
-    assert first[7] == "< 0.0001" and first[9] == "**holds**"
-    assert first[10] == NOT_RUN  # its second comparison (GAN-AE > Human) has no dqn-human
-    assert first[11] == first[12] == NOT_RUN  # no judge values
+    assert first[7] == "< 0.0001" and first[10] == "**holds**"
+    assert first[9] == "1.00 [1.00, 1.00]"  # every GAN-VAE seed above every GAN-AE seed
+    assert first[11] == NOT_RUN  # its second comparison (GAN-AE > Human) has no dqn-human
+    assert first[12] == first[13] == NOT_RUN  # no judge values
     curve_rows = [r for r in rows if "first 120k frames" in r]
     assert len(curve_rows) == 4 and all(r.rstrip(" |").endswith("— | —") for r in curve_rows)
+
+
+def test_probability_of_improvement_and_its_interval():
+    """P(A > B) counts ties one half; its interval is seeded (the same twice), inside [0, 1],
+    holds the point, and is absent below two seeds."""
+    from dpwa_cli.report import intervals
+
+    assert intervals.prob_improvement([0.5, 0.7], [0.5, 0.6]) == 0.625  # (0.5 + 0 + 1 + 1) / 4
+    a, b = [0.61, 0.55, 0.7, 0.64], [0.6, 0.5, 0.52, 0.66, 0.58]
+    point, ci = intervals.prob_improvement(a, b), intervals.prob_improvement_interval(a, b)
+    assert ci == intervals.prob_improvement_interval(a, b)
+    assert 0.0 <= ci[0] <= point <= ci[1] <= 1.0 and ci[0] < ci[1]
+    assert intervals.prob_improvement_interval([0.5], b) is None
+    assert claims.improvement_cell([], b) == "—"
+    assert claims.improvement_cell([0.9], [0.1]) == "1.00"
+
+
+def test_bootstrap_interval_of_a_mean():
+    from dpwa_cli.report import intervals
+
+    values = [0.42, 0.47, 0.51, 0.39, 0.45, 0.5, 0.44, 0.48]
+    low, high = intervals.mean_interval(values)
+    assert (low, high) == intervals.mean_interval(values)  # seeded
+    assert min(values) < low < sum(values) / len(values) < high < max(values)
+    assert intervals.mean_interval([0.3, 0.3]) == (0.3, 0.3)
+    assert intervals.mean_interval([0.3]) is None
+    assert intervals.interval_text((0.1, 0.25)) == "[0.100, 0.250]"
 
 
 def test_claims_quote_the_mean_the_tables_show():

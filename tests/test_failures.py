@@ -206,12 +206,12 @@ def test_rule_and_random_baselines_recorded_in_each_world(res):
         world_res = replace(res, world=get_world(world))
         session = world_res.session()
         for name in ("rule", "random"):
-            def policy(s, name=name):
-                return (rule_policy(session.db) if name == "rule"
-                        else random_policy(derive_seed(s, "policy"), len(res.vocab)))
             for s in range(20):
-                played = play_recorded(session, s, policy(s))
-                assert played.metrics == run_episode(session, s, policy(s))
+                def policy(s=s, name=name, db=session.db):
+                    return (rule_policy(db) if name == "rule"
+                            else random_policy(derive_seed(s, "policy"), len(res.vocab)))
+                played = play_recorded(session, s, policy())
+                assert played.metrics == run_episode(session, s, policy())
                 assert played.diagnosis.success == played.metrics.success
 
 

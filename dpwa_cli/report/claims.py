@@ -27,6 +27,7 @@ from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
+from dpwa_cli.report.intervals import interval_text, prob_improvement, prob_improvement_interval
 from dpwa_cli.report.stats import Welch, welch
 from dpwa_cli.report.tables import EVAL_FILE, markdown_table
 from dpwa_cli.report.worlds import judge_pair
@@ -281,6 +282,15 @@ def _p(p: float | None) -> str:
     return "< 0.0001" if p < 1e-4 else f"{p:.4f}"
 
 
+def improvement_cell(a: Sequence[float], b: Sequence[float]) -> str:
+    """P(A > B) over seed pairs and its 95 % interval; "—" without values."""
+    point = prob_improvement(a, b)
+    if point is None:
+        return "—"
+    interval = prob_improvement_interval(a, b)
+    return f"{point:.2f}" + (f" {interval_text(interval, 2)}" if interval else "")
+
+
 def _judged(r: Result | None) -> str:
     if r is None:
         return NOT_APPLICABLE
@@ -300,7 +310,7 @@ def claims_section(samples: Mapping[str, Mapping[str, Sequence[float]]],
     judged = {j: {id(claim): rs for claim, rs in checked[j]} for j in JUDGE_MEASURES}
     header = ["claim (paper)", "comparison", "measure", "A (mean ± std (seeds))",
               "B (mean ± std (seeds))", "A − B", "Welch t (df)", "p (A > B)", "p (Holm)",
-              "verdict (ours)", "claim verdict (ours)", MEASURES["convlab1"], MEASURES["convlab2"]]
+              "P(A > B) [95 % CI]", "verdict (ours)", "claim verdict (ours)", MEASURES["convlab1"], MEASURES["convlab2"]]
     rows = []
     for claim, results in checked["ours"]:
         overall = claim_verdict(results)
@@ -316,7 +326,10 @@ def claims_section(samples: Mapping[str, Mapping[str, Sequence[float]]],
                          f"{t.diff:+.3f}" if t else "—",
                          (f"{t.t:.2f} ({t.df:.1f})" if math.isfinite(t.t) else
                           f"{t.t} (constant samples)") if t else "—",
-                         _p(t.p_greater) if t else "—", _p(r.p_holm), f"**{r.verdict}**",
+                         _p(t.p_greater) if t else "—", _p(r.p_holm),
+                         improvement_cell(samples.get(measure, {}).get(c.a, []),
+                                          samples.get(measure, {}).get(c.b, [])),
+                         f"**{r.verdict}**",
                          overall if i == 0 else "",
                          *(_judged(j[i]) if j is not None else NOT_APPLICABLE for j in js)])
     notes = [f"Each comparison is a one-sided Welch t-test (unequal variances) over seeds, "
@@ -333,9 +346,12 @@ def claims_section(samples: Mapping[str, Mapping[str, Sequence[float]]],
              "values (ConvLab-1's *complete*, the paper's measure, and ConvLab-2's success; "
              "`reports/judges.json`), Holm-adjusted within each judge; \"—\": the curve claim "
              "has no judge measure. Every value tested is in `reports/seeds/`.",
-             "std: over seeds (population); the test uses the sample variance. The t "
-             "distribution is computed by the report itself (regularized incomplete beta), so the "
-             "report does not depend on scipy.",
+             "std: over seeds (population); the test uses the sample variance (scipy's "
+             "`ttest_ind`, unequal variances, one-sided).",
+             "P(A > B): the probability of improvement (Agarwal et al. 2021, as rliable defines "
+             "it): the share of (seed of A, seed of B) pairs where A's value is higher, ties "
+             "counting one half; its 95 % interval is the stratified percentile bootstrap "
+             "(each pair's seeds resampled, 10,000 times, seeded: docs/reference.md).",
              f"\"{NOT_RUN}\": a pair has no values; \"{TOO_FEW}\": a pair has fewer than two "
              "seeds."]
     body = markdown_table(header, rows)
