@@ -117,7 +117,11 @@ def test_table1_mean_std_not_run_paper_columns_and_settings():
     assert rows["dqn-human"][2:9] == ["0.877 ± 0.012", "14.50 ± 0.25", "7.00 ± 0.01", "10000",
                                       "", "0.870", "14.960"]
     assert rows["wdqn-human"][2:6] == ["not run"] * 4
-    assert rows["wdqn-human"][7:] == ["0.906", "13.580"]  # paper numbers even when not run
+    assert rows["wdqn-human"][7:9] == ["0.906", "13.580"]  # paper numbers even when not run
+    # the intervals of the three means (equal seeds: a point) and the frames to 0.5 / 0.8
+    assert rows["dqn-human"][9:] == ["[0.877, 0.877]", "[14.50, 14.50]", "[7.00, 7.00]",
+                                     "—", "—"]  # no curve in the context
+    assert rows["wdqn-human"][9:] == ["not run"] * 5
     assert "git revision: abc1234" in md and "profile: quick" in md and "split map: mirror" in md
     assert "frames: 100000" in md and "seeds: 3 (0, 1, 2)" in md
     assert "evaluation dialogues: 1000" in md
@@ -143,7 +147,7 @@ def test_other_tables():
     assert "success (paper, §5.2 text)" in ppo
     rows = table_rows(ppo, "PPO family")
     assert list(rows) == list(tables.PPO_FAMILY)
-    assert rows["gail-adv"][-1] == paper.PPO_TEXT["gail-adv"]
+    assert rows["gail-adv"][7] == paper.PPO_TEXT["gail-adv"]
     assert rows["airl-adv"][2] == "not run"
     base = table_rows(tables.baselines_table(evals, CTX), "Baselines")
     assert base["random"][2] == "0.877 ± 0.012" and base["rule"][2] == "not run"

@@ -11,9 +11,12 @@ from rich.table import Table
 from dpwa_cli import metrics, params
 from dpwa_cli.atomic import atomic_path, write_text
 from dpwa_cli.errors import DpwaError, shown
+from dpwa_cli.failures import table as dialogue_table
+from dpwa_cli.failures.causes import CAUSES
 from dpwa_cli.layout import (
     BASELINES,
     DATA_METRICS_FILE,
+    DIALOGUES_DIR,
     EVAL_DIR,
     FIGURES_DIR,
     HEADLINE_DIR,
@@ -27,13 +30,17 @@ from dpwa_cli.layout import (
     SEEDS_DIR,
     TRANSFER_METRICS_FILE,
     json_file,
+    rel,
+    table_file,
     tsv_file,
 )
 from dpwa_cli.report import (
     aggregate,
     claims,
+    failures,
     figures,
     flags,
+    intervals,
     monitor,
     provenance,
     results,
@@ -76,10 +83,12 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
               for pair, c in seed_curves.items()}
     judges = worlds.load_judges(judges_path if judges_path is not None else out / JUDGES_FILE)
     correlations = monitor.monitor_correlations(seed_curves)
-    ctx = replace(ctx, flags=flags.flags_of(curves))
+    ctx = replace(ctx, flags=flags.flags_of(curves), reach=intervals.reach_of(curves))
     per_seed = claims.seed_values(evals, judges, seed_curves)
+    dialogues = dialogue_tables(metrics_dir, evals)
     with atomic_path(out / FIGURES_DIR) as tmp:
         figs = figures.write_figures(tmp, curves, evals, reward, monitor_model)
+        failure_figure = failures.write_figure(tmp, dialogues, CAUSES)
     with atomic_path(out / REPORT_CURVES_DIR) as tmp:
         tmp.mkdir()
         for pair, curve in curves.items():
@@ -87,8 +96,11 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
     write_text(out / RESULTS_FILE,
                results.results_markdown(evals, reward, data, figs, list(curves), ctx, judges,
                                         correlations, monitor_model, pretrain, transfer,
-                                        per_seed))
+                                        per_seed, failures.section(dialogues, evals, CAUSES,
+                                                                   failure_figure)))
     summary = results.summary_metrics(evals, reward, data)
+    if dialogues:
+        summary["failures"] = failures.summary(dialogues, CAUSES)
     metrics.write(out / REPORT_METRICS_FILE, summary)
     with atomic_path(out / HEADLINE_DIR) as tmp:
         tmp.mkdir()
@@ -106,6 +118,19 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
         provenance.write_run(out / RUN_DIR, *run_files,
                              state if state is not None else {"revision": git_rev, "dirty": None})
     return summary
+
+
+def dialogue_tables(metrics_dir: Path, evals: dict) -> dict[str, pd.DataFrame]:
+    """The per-dialogue table of every evaluated pair that has one, checked against its eval file
+    (DpwaError naming a corrupt or stale table)."""
+    out, sources = {}, {}
+    for name in evals:
+        path = Path(metrics_dir) / DIALOGUES_DIR / table_file(name)
+        if path.exists():
+            out[name] = dialogue_table.read(path).to_pandas()
+            sources[name] = rel(path, Path(metrics_dir).parent)
+    failures.check_against_evals(out, evals, sources)
+    return out
 
 
 def evaluated_curves(p: dict, evals: dict, eval_dir: Path, policy_dir: Path

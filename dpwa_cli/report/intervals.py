@@ -102,3 +102,47 @@ def reach_text(frames: int | None) -> str:
     if frames is None:
         return NOT_REACHED
     return f"{frames / 1000:g}k" if frames >= 1000 else str(frames)
+
+
+# --------------------------------------------------------------------- the tables' extra columns
+#: (eval key, label, digits) of the means Table 1 and the PPO table give intervals for
+FAMILY_MEANS = (("success", "success", 3), ("turns", "avg turns", 2),
+                ("system_actions", "system actions", 2))
+#: ... and the transfer table
+TRANSFER_MEANS = (("success", "success", 3), ("complete", "complete", 3),
+                  ("book_rate", "book rate", 3), ("turns", "avg turns", 2))
+REACH_LEVELS = (0.5, 0.8)
+REACH_HEADER = [f"frames to {level} success (mean curve)" for level in REACH_LEVELS]
+INTERVAL_NOTE = ("*95 % CI*: the percentile-bootstrap interval of the mean over seeds (10,000 "
+                 "resamples, seeded; \"—\" for a single seed); *frames to 0.5 / 0.8 success*: "
+                 "the first evaluation frame at which the pair's mean learning curve reaches "
+                 f"that success (\"{NOT_REACHED}\" within its budget; \"—\" without a curve). "
+                 "docs/reference.md defines both.")
+
+
+def interval_header(means: Sequence[tuple[str, str, int]]) -> list[str]:
+    return [f"{label} 95 % CI (seeds)" for _, label, _ in means]
+
+
+def interval_cells(entry: Mapping[str, Any] | None, means: Sequence[tuple[str, str, int]],
+                   missing: str) -> list[str]:
+    """One interval per mean of ``means``; ``missing`` for a pair not evaluated."""
+    if entry is None:
+        return [missing] * len(means)
+    return [interval_text(entry_interval(entry, key), digits) for key, _, digits in means]
+
+
+def reach_of(curves: Mapping[str, Any]) -> dict[str, tuple[int | None, ...]]:
+    """pair -> the first frame its mean curve reaches each of :data:`REACH_LEVELS`."""
+    return {pair: tuple(first_reach(curve, level) for level in REACH_LEVELS)
+            for pair, curve in curves.items()}
+
+
+def reach_cells(pair: str, entry: Mapping[str, Any] | None,
+                reach: Mapping[str, tuple[int | None, ...]], missing: str) -> list[str]:
+    """The frames-to-success cells of one row: "—" for a pair without a curve."""
+    if entry is None:
+        return [missing] * len(REACH_LEVELS)
+    if pair not in reach:
+        return ["—"] * len(REACH_LEVELS)
+    return [reach_text(f) for f in reach[pair]]

@@ -20,13 +20,15 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
                      monitor_model: str = "gan-vae-full",
                      pretrain: Mapping[str, Any] | None = None,
                      transfer: Mapping[str, Any] | None = None,
-                     seed_values: Mapping[str, Mapping] | None = None) -> str:
+                     seed_values: Mapping[str, Mapping] | None = None,
+                     failures: str = "") -> str:
     """The whole report. Our columns hold only pipeline outputs; "paper" columns quote the paper.
 
     ``judges``: ``reports/judges.json`` (optional); ``correlations``: the reward monitor's
     correlation with success per pair (:func:`monitor.monitor_correlations`); ``pretrain``:
     the pretrain stage's metrics; ``transfer``: the transfer stage's; ``seed_values``: the
-    per-seed values the Claims test (claims.seed_values; from the eval files alone if None)."""
+    per-seed values the Claims test (claims.seed_values; from the eval files alone if None);
+    ``failures``: the "Why dialogues fail" section (report/failures.py), after the Claims."""
     if seed_values is None:
         seed_values = claims.seed_values(evals, judges)
     head = [
@@ -47,7 +49,7 @@ def results_markdown(evals: Mapping[str, Mapping], reward: Mapping[str, Mapping]
                 tables.other_table(evals, ctx), worlds.worlds_table(evals, judges or {}),
                 claims.claims_section(claims.samples_of(seed_values), tables.NAMES,
                                       summaries=claims.summaries_of(evals)),
-                tables.reward_table(reward, ctx),
+                failures, tables.reward_table(reward, ctx),
                 monitor.monitor_section(correlations or {}, monitor_model),
                 tables.pretrain_table(pretrain, ctx),
                 tables.data_table(data, ctx), _figures_section(figures, curve_pairs)]

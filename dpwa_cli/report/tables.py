@@ -15,7 +15,7 @@ from typing import Any
 from rich.table import Table
 
 from dpwa_cli.layout import NAMED, PAIR_ROWS, TRANSFER_PREFIX, named
-from dpwa_cli.report import flags, paper
+from dpwa_cli.report import flags, intervals, paper
 from dpwa_cli.report.aggregate import value
 
 NOT_RUN = "not run"
@@ -32,6 +32,8 @@ class ReportContext:
     profile: str = "paper"
     split_map: str = "paper"
     flags: Mapping[str, str] = field(default_factory=dict)  # pair -> its curve's flags (flags.py)
+    #: pair -> the first frames its mean curve reaches 0.5 and 0.8 success (intervals.reach_of)
+    reach: Mapping[str, tuple[int | None, ...]] = field(default_factory=dict)
 
 
 #: the DQN family in the row order of the paper's Table 1
@@ -173,31 +175,38 @@ def table1(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     entries = {p: evals.get(p) for p in DQN_FAMILY}
     header = ["agent", "pair", "success (ours, mean ± std)", "avg turns (user+system, ours)",
               "system actions (ours)", FRAME_HEADER, "flag", "success (paper)",
-              "avg turn (paper)"]
+              "avg turn (paper)", *intervals.interval_header(intervals.FAMILY_MEANS),
+              *intervals.REACH_HEADER]
     rows = []
     for pair, e in entries.items():
         success, turns = paper.TABLE1[pair]
         rows.append([display_name(pair), f"`{pair}`", mean_std(e, "success", 3),
                      mean_std(e, "turns", 2), mean_std(e, "system_actions", 2), frame_cell(e),
-                     flag_cell(pair, ctx), f"{success:.3f}", f"{turns:.3f}"])
+                     flag_cell(pair, ctx), f"{success:.3f}", f"{turns:.3f}",
+                     *intervals.interval_cells(e, intervals.FAMILY_MEANS, NOT_RUN),
+                     *intervals.reach_cells(pair, e, ctx.reach, NOT_RUN)])
     notes = ["*paper* columns: Table 1 of Li et al. (2020), 500k frames, 8 seeds, best checkpoint; "
              f"*ours*: mean ± std over seeds of the evaluate stage (`{EVAL_FILE}`).",
              TURNS_NOTE, FRAME_NOTE,
-             "success is the strict success rate (README glossary)."]
+             "success is the strict success rate (README glossary).", intervals.INTERVAL_NOTE]
     return _section("Table 1: DQN family", entries, ctx, markdown_table(header, rows), notes)
 
 
 def ppo_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     entries = {p: evals.get(p) for p in PPO_FAMILY}
     header = ["agent", "pair", "success (ours, mean ± std)", "avg turns (user+system, ours)",
-              "system actions (ours)", FRAME_HEADER, "flag", "success (paper, §5.2 text)"]
+              "system actions (ours)", FRAME_HEADER, "flag", "success (paper, §5.2 text)",
+              *intervals.interval_header(intervals.FAMILY_MEANS), *intervals.REACH_HEADER]
     rows = [[display_name(p), f"`{p}`", mean_std(e, "success", 3), mean_std(e, "turns", 2),
              mean_std(e, "system_actions", 2), frame_cell(e), flag_cell(p, ctx),
-             paper.PPO_TEXT.get(p, "—")]
+             paper.PPO_TEXT.get(p, "—"),
+             *intervals.interval_cells(e, intervals.FAMILY_MEANS, NOT_RUN),
+             *intervals.reach_cells(p, e, ctx.reach, NOT_RUN)]
             for p, e in entries.items()]
     notes = ["*paper* column: approximate values from the text of §5.2 (the paper gives them "
              "only as curves, Fig. 3); the warm-up row is the supervised policy every PPO-family "
-             "agent starts from (not trained: no checkpoint frame).", TURNS_NOTE, FRAME_NOTE]
+             "agent starts from (not trained: no checkpoint frame).", TURNS_NOTE, FRAME_NOTE,
+             intervals.INTERVAL_NOTE]
     return _section("PPO family", entries, ctx, markdown_table(header, rows), notes)
 
 
@@ -234,20 +243,23 @@ def transfer_table(evals: Mapping[str, Mapping], ctx: ReportContext) -> str:
     entries = {p: evals[p] for p in pairs}
     header = ["agent", "pair", "reward model", "success (ours, mean ± std)", "complete (ours)",
               "book rate (ours)", "avg turns (user+system, ours)", FRAME_HEADER, "flag",
-              "paper (§5.3 / Fig. 4, qualitative)"]
+              "paper (§5.3 / Fig. 4, qualitative)",
+              *intervals.interval_header(intervals.TRANSFER_MEANS)]
     rows = []
     for p, e in entries.items():
         base = p[len(TRANSFER_PREFIX):]
         rows.append([display_name(p), f"`{p}`", str(e.get("reward") or NA),
                      mean_std(e, "success", 3), mean_std(e, "complete", 3),
                      mean_std(e, "book_rate", 3), mean_std(e, "turns", 2), frame_cell(e),
-                     flag_cell(p, ctx), paper.TRANSFER_TEXT.get(base, "—")])
+                     flag_cell(p, ctx), paper.TRANSFER_TEXT.get(base, "—"),
+                     *intervals.interval_cells(e, intervals.TRANSFER_MEANS, NOT_RUN)])
     notes = ["Trained and evaluated on Hotel goals; `gan-vae-nohotel` never saw a Hotel dialogue, "
              "`*-factored` / `-nohotel` reward models read actions as domain ⊕ intent ⊕ slot "
              "(DQN_new), `gan-vae` reads one-hot actions (DQN_ori); `gan-vae-nohotel-nodomain` is "
              "`gan-vae-nohotel` reading intent ⊕ slot only (no domain bits: the intervention on "
              "the transfer diagnosis's cause, not in the paper). The paper gives no numbers "
-             "for this study, only the ordering its *paper* column quotes.", FRAME_NOTE]
+             "for this study, only the ordering its *paper* column quotes.", FRAME_NOTE,
+             intervals.INTERVAL_NOTE]
     return _section(title, entries, ctx, markdown_table(header, rows), notes)
 
 
