@@ -514,6 +514,95 @@ def evaluate(
     _print_wide(eval_table(result))
 
 
+class BaselineName(str, Enum):
+    """The evaluated baselines (layout.BASELINES)."""
+
+    rule = "rule"
+    random = "random"
+    supervised_warmup = "supervised-warmup"
+
+
+@app.command()
+@one_line_errors
+def failures(
+    agent: Annotated[Agent | None, typer.Option(help="Agent of the pair (with --reward).")] = None,
+    reward: Annotated[Reward | None, typer.Option(help="Reward of the pair.")] = None,
+    baseline: Annotated[BaselineName | None, typer.Option(
+        help="A baseline instead of a pair.")] = None,
+    world: Annotated[WorldName | None, typer.Option(
+        help="Only this world (default: every evaluation world).")] = None,
+    show: Annotated[int | None, typer.Option(
+        min=0, help="Show this failed dialogue (0 = the first) of --seed act by act.")] = None,
+    seed: Annotated[int, typer.Option(help="The seed whose failed dialogue --show picks.")] = 0,
+    params: ParamsOpt = Path("params.yaml"),
+) -> None:
+    """Why one pair's final-evaluation dialogues fail: its failure rate and primary-cause shares
+    per world (the report's table, from metrics/dialogues/<pair>.parquet), or, with --show, one
+    failed dialogue played again act by act with its causes."""
+    from dpwa_cli.failures import table as dialogue_table
+    from dpwa_cli.failures.causes import CAUSES
+    from dpwa_cli.report import failures as failure_report
+
+    if baseline is not None:
+        if agent or reward:
+            raise DpwaError("--baseline goes without --agent and --reward")
+        name = _value(baseline)
+    elif agent and reward:
+        name = _pair(agent, reward)
+    else:
+        raise DpwaError("expected --agent and --reward (a pair), or --baseline")
+    path = LAYOUT.dialogue_table(name)
+    if not path.exists():
+        stage = f"baseline@{name}" if baseline is not None else f"evaluate@{name}"
+        raise DpwaError(f"{path}: no per-dialogue table (run `dvc repro {stage}`)")
+    df = dialogue_table.read(path).to_pandas()
+    worlds = list(dict.fromkeys(df["world"]))
+    if world is not None:
+        if _value(world) not in worlds:
+            raise DpwaError(f"--world {_value(world)}: not in {path} (worlds: {', '.join(worlds)})")
+        df = df[df["world"] == _value(world)]
+    if show is None:
+        _print_wide(failures_table(name, failure_report.cause_summary(df, CAUSES)))
+        return
+    chosen = _value(world) or worlds[0]
+    failed = df[(df["world"] == chosen) & (df["seed"] == seed) & ~df["success"]]
+    if show >= len(failed):
+        raise DpwaError(f"--show {show}: seed {seed} has {len(failed)} failed dialogue"
+                        f"{'s' * (len(failed) != 1)} in the {chosen} world")
+    row = failed.sort_values("goal").iloc[show]
+    from dpwa_cli.pipeline.evaluate import replay_dialogue
+    from dpwa_cli.sim.session import format_dialogue
+
+    log, played, goal = replay_dialogue(params_io.load(params), name, LAYOUT, chosen, seed,
+                                        int(row["goal"]))
+    recorded = (row["cause"], tuple(row["secondary"]))
+    again = (played.diagnosis.primary, played.diagnosis.secondary)
+    if again != recorded:
+        raise DpwaError(f"{path}: goal {row['goal']} of seed {seed} replays with causes "
+                        f"{again}, the table says {recorded} (a stale table: re-run its stage)")
+    console.print(f"[bold]{name}[/bold] seed {seed}, {chosen} world, goal {row['goal']} "
+                  f"({', '.join(row['domains'])})", highlight=False)
+    console.print(f"[bold]goal[/bold] {json.dumps(goal, sort_keys=True)}", highlight=False)
+    for line in format_dialogue(log):
+        console.print(line, highlight=False)
+    causes = ", ".join(played.diagnosis.secondary) or "none"
+    console.print(f"[bold]failed[/bold]: primary cause {played.diagnosis.primary}; secondary: "
+                  f"{causes} (docs/reference.md, \"Why dialogues fail\")", highlight=False)
+
+
+def failures_table(name: str, summary: dict) -> Table:
+    """One pair's failure rate and primary-cause shares per world (results.md's rows)."""
+    from dpwa_cli.failures.causes import CAUSES
+
+    used = [c for c in CAUSES if any(s["shares"].get(c) for s in summary.values())]
+    table = Table("world", "dialogues", "failure rate", *used,
+                  title=f"{name}: primary causes of failure (share of the failed dialogues)")
+    for world, s in summary.items():
+        table.add_row(world, str(s["dialogues"]), f"{s['failure_rate']:.3f}",
+                      *(f"{s['shares'].get(c, 0.0):.3f}" if s["shares"] else "—" for c in used))
+    return table
+
+
 def select_world(result: dict, world: str) -> dict:
     """An evaluation result with one world's per-seed values and mean ± std at the top level."""
     worlds = result.get("worlds") or {}

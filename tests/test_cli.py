@@ -128,13 +128,14 @@ def test_report_prints_the_main_table(workdir: Path) -> None:
 
 def test_names_are_the_registry_names_and_help_lists_them() -> None:
     from dpwa_cli.agents.registry import PAIRS
-    from dpwa_cli.cli import Agent, Reward, RewardModelName, WorldName
-    from dpwa_cli.layout import REWARD_MODELS
+    from dpwa_cli.cli import Agent, BaselineName, Reward, RewardModelName, WorldName
+    from dpwa_cli.layout import BASELINES, REWARD_MODELS
     from dpwa_cli.sim.world import WORLD_NAMES
 
     assert [a.value for a in Agent] == list(dict.fromkeys(s.agent for s in PAIRS.values()))
     assert [r.value for r in Reward] == list(dict.fromkeys(s.reward for s in PAIRS.values()))
     assert tuple(w.value for w in WorldName) == WORLD_NAMES
+    assert tuple(b.value for b in BaselineName) == BASELINES
     reward_stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]["reward"]["foreach"]
     assert {m.value for m in RewardModelName} == set(REWARD_MODELS) | set(reward_stages)
     assert set(REWARD_MODELS.values()) <= set(reward_stages)
@@ -362,3 +363,37 @@ def test_evaluate_world_selects_one_world() -> None:
     assert chosen["pair"] == "ppo-human (convlab2 world)"
     with pytest.raises(DpwaError, match="--world convlab2: not in this evaluation"):
         select_world({"pair": "x", "worlds": {"paper": {}}}, "convlab2")
+
+
+def test_failures_table_and_one_failed_dialogue(workdir: Path) -> None:
+    """`dpwa failures` prints the random baseline's causes per world from its per-dialogue
+    table, and plays its first failed dialogue again act by act with the recorded causes."""
+    from dpwa_cli.failures import table
+    from dpwa_cli.layout import Layout
+    from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
+    from dpwa_cli.pipeline import evaluate
+    from tests.fixtures.tiny_world import tiny_split
+
+    assert runner.invoke(app, ["preprocess"]).exit_code == 0
+    assert runner.invoke(app, ["vocab"]).exit_code == 0
+    p = yaml.safe_load((workdir / "params.yaml").read_text())
+    p["train"]["monitor_reward"] = None
+    p["evaluate"].update(dialogues=12, worlds=["paper"])
+    (workdir / "params.yaml").write_text(yaml.safe_dump(p))
+    layout = Layout(workdir)
+    save_goal_model(estimate_goal_model(tiny_split()), layout.goal_model("convlab1"))
+    result, rows = evaluate.evaluate_baseline_dialogues(p, "random", layout)
+    table.write(layout.dialogue_table("random"), rows)
+    out = runner.invoke(app, ["failures", "--baseline", "random"])
+    assert out.exit_code == 0, out.output
+    rate = 1 - result["worlds"]["paper"]["mean"]["success"]
+    assert "random: primary causes" in out.output and f"{rate:.3f}" in out.output
+    first = next(r for r in sorted(rows, key=lambda r: r["goal"]) if not r["success"])
+    shown = runner.invoke(app, ["failures", "--baseline", "random", "--show", "0"])
+    assert shown.exit_code == 0, shown.output
+    assert f"goal {first['goal']}" in shown.output and " system " in shown.output
+    assert f"primary cause {first['cause']}" in shown.output
+    missing = runner.invoke(app, ["failures", "--baseline", "rule"])
+    assert missing.exit_code == 1 and "run `dvc repro baseline@rule`" in missing.output
+    too_far = runner.invoke(app, ["failures", "--baseline", "random", "--show", "99"])
+    assert too_far.exit_code == 1 and "failed dialogue" in too_far.output

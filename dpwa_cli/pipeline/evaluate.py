@@ -18,7 +18,7 @@ from dpwa_cli.agents.evaluation import run_episodes
 from dpwa_cli.atomic import lock
 from dpwa_cli.errors import DpwaError, shown
 from dpwa_cli.failures import table as dialogue_table
-from dpwa_cli.failures.record import DialogueRecorder, play_recorded
+from dpwa_cli.failures.record import DialogueRecorder, Played, play_recorded
 from dpwa_cli.layout import BASELINES, Layout
 from dpwa_cli.pipeline.executor import run_jobs
 from dpwa_cli.pipeline.runs import (
@@ -32,7 +32,13 @@ from dpwa_cli.pipeline.runs import (
 )
 from dpwa_cli.pipeline.train import env_inputs, execution, inputs_for, jobs_for, seeds_from
 from dpwa_cli.sim.env import SimResources
-from dpwa_cli.sim.session import aggregate, derive_seed, random_policy, rule_policy
+from dpwa_cli.sim.session import (
+    SessionConfig,
+    aggregate,
+    derive_seed,
+    random_policy,
+    rule_policy,
+)
 from dpwa_cli.sim.world import get_world
 
 
@@ -169,3 +175,36 @@ def _baseline_in(p: dict, name: str, world: str, eval_seeds: tuple[int, ...],
     values = {k: result.get(k) for k in keys}
     return ({"per_seed": {"0": values}, "mean": values, "std": dict.fromkeys(keys, 0.0)},
             dialogue_table.rows_of(played, 0, world, FINAL_EVAL_SEED_BASE))
+
+
+def replay_dialogue(p: dict, name: str, layout: Layout, world: str, seed: int,
+                    goal: int) -> tuple[list[dict], Played, dict]:
+    """Final-evaluation dialogue ``goal`` of seed ``seed`` of ``name`` (a pair or a baseline) in
+    ``world``, played again as the evaluate stage played it: its log (act by act, the input of
+    ``format_dialogue``), its recorded verdict and causes, and its goal (ConvLab layout)."""
+    episode = FINAL_EVAL_SEED_BASE + int(goal)
+    if name in ("rule", "random"):
+        inputs = env_inputs(p, layout, world)
+        res = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model,
+                                world=inputs.world)
+        session = res.session(SessionConfig(record=True))
+        policy = (rule_policy(session.db) if name == "rule"
+                  else random_policy(derive_seed(episode, "policy"), len(res.vocab)))
+        played = play_recorded(session, episode, policy)
+        return session.log, played, session.goal.to_json()
+    if name == "supervised-warmup":
+        inputs, path = env_inputs(p, layout, world), layout.warm_start
+    elif name in BASELINES:
+        raise DpwaError(f"{name}: expected one of {', '.join(BASELINES)}")
+    else:
+        spec = registry.pair_from_name(name)
+        job = jobs_for(p, name, [int(seed)], layout)[0]
+        inputs, path = inputs_for(p, spec, layout, world=world), RunFiles(job.out_dir).best
+    if not path.exists():
+        raise DpwaError(f"{path}: no trained policy (run `dvc repro train@{name}`)")
+    policy, _ = load_policy(path)
+    env = DialogueRecorder(make_env_fn(inputs)(0))
+    session = env.session
+    session.config = replace(session.config, record=True)  # the log only; the same dialogue
+    run_episodes(policy, env, [episode])
+    return session.log, env.played[0], session.goal.to_json()
