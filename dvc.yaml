@@ -313,6 +313,7 @@ stages:
       - metrics/params.json   # the params stage passed
       - dpwa_cli/pipeline/report.py
       - dpwa_cli/report
+      - dpwa_cli/failures       # the per-dialogue table's reader and the causes' order
       - metrics/eval            # all evaluate@* and baseline@* outputs
       - metrics/dialogues       # their per-dialogue tables (why dialogues fail)
       - metrics/reward
