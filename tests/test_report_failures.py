@@ -156,3 +156,13 @@ def test_first_reach_and_the_columns():
                                                                               "not reached"]
     assert intervals.reach_cells("y", {}, {}, "not run") == ["—", "—"]
     assert intervals.reach_cells("x", None, {}, "not run") == ["not run", "not run"]
+
+
+def test_the_check_reads_the_eval_files_six_decimals():
+    """An eval file stores 6 decimals (dpwa_cli/metrics.py): 1 success in 3 is 0.333333 there."""
+    df = pd.DataFrame({"world": ["paper"] * 3, "seed": [0] * 3, "success": [True, False, False]})
+    entry = {"dialogues": 3, "worlds": {"paper": {"per_seed": {"0": {"success": 0.333333}}}}}
+    failures.check_against_evals({"x": df}, {"x": entry}, {"x": "x.parquet"})
+    entry["worlds"]["paper"]["per_seed"]["0"]["success"] = 0.333334
+    with pytest.raises(DpwaError, match="x.parquet: seed 0 in paper"):
+        failures.check_against_evals({"x": df}, {"x": entry}, {"x": "x.parquet"})

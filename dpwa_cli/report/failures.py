@@ -52,8 +52,9 @@ def _worlds(df: pd.DataFrame) -> list[str]:
 # -------------------------------------------------------------------------------- checks
 def check_against_evals(dialogues: Mapping[str, pd.DataFrame], evals: Mapping[str, Mapping],
                         sources: Mapping[str, str]) -> None:
-    """Every seed's success rate in each world of a pair's table equals its eval file's (the
-    same float), with the eval file's number of dialogues; DpwaError naming the table if not."""
+    """Every seed's success rate in each world of a pair's table equals its eval file's to the
+    last digit the file stores, with the eval file's number of dialogues; DpwaError naming the
+    table if not."""
     for pair, df in dialogues.items():
         entry = evals.get(pair) or {}
         worlds = entry.get("worlds") if isinstance(entry.get("worlds"), Mapping) else {}
@@ -72,7 +73,9 @@ def check_against_evals(dialogues: Mapping[str, pd.DataFrame], evals: Mapping[st
                 won = rows.loc[rows["seed"] == seed, "success"]
                 ours = int(won.sum()) / len(won)
                 theirs = (per_seed.get(str(seed)) or {}).get("success")
-                if len(won) != entry.get("dialogues") or ours != theirs:
+                # the eval file stores 6 decimals (dpwa_cli/metrics.py): its last digit
+                if len(won) != entry.get("dialogues") or not isinstance(theirs, int | float) \
+                        or round(ours, 6) != round(theirs, 6):
                     raise DpwaError(
                         f"{where}: seed {seed} in {world}: {len(won)} dialogues, success "
                         f"{ours!r}; the eval file says {entry.get('dialogues')} and {theirs!r} "
