@@ -74,7 +74,8 @@ def evaluate_pair(p: dict, pair: str, layout: Layout, seeds: list[int] | None = 
 
 def evaluate_seed_recorded(job: SeedJob) -> tuple[dict, list[dict]]:
     """``runs.evaluate_seed`` (the same summary, computed by the same loop) and the table rows
-    of its dialogues in ``job.inputs.world``."""
+    of its dialogues in ``job.inputs.world``. Its steps are written out here because
+    pipeline/runs.py is a dependency of every train@ stage: recording re-runs no training."""
     files = RunFiles(job.out_dir)
     if not files.best.exists():
         with lock(job.out_dir, f"a trainer of {job.pair} seed {job.seed}"):
@@ -188,7 +189,7 @@ def replay_dialogue(p: dict, name: str, layout: Layout, world: str, seed: int,
         res = SimResources.load(inputs.db_dir, inputs.vocab, inputs.goal_model,
                                 world=inputs.world)
         session = res.session(SessionConfig(record=True))
-        policy = (rule_policy(session.db) if name == "rule"
+        policy = (rule_policy(res.db) if name == "rule"
                   else random_policy(derive_seed(episode, "policy"), len(res.vocab)))
         played = play_recorded(session, episode, policy)
         return session.log, played, session.goal.to_json()
