@@ -81,7 +81,8 @@ def diagnose(dialogue: Dialogue, evaluator: Evaluator) -> Diagnosis:
     if evaluator.success():
         return Diagnosis(True, ())
     goal = dialogue.goal
-    failing = failing_domains(evaluator)
+    verdicts = failing_domains(evaluator)
+    failing = list(verdicts)
     found: set[str] = set()
     precision, recall, _ = evaluator.inform_f1()
     if recall is None and evaluator.book_rate() is None:
@@ -92,7 +93,6 @@ def diagnose(dialogue: Dialogue, evaluator: Evaluator) -> Diagnosis:
         if (spec.get("fail_info") and (d, "NoOffer") not in answered) or (
                 spec.get("fail_book") and (d, "NoBook") not in answered):
             found.add("goal_change_missed")
-    verdicts = {d: _domain_verdict(evaluator, d) for d in failing}
     for d, (d_recall, d_book, d_final) in verdicts.items():
         booking = d_book is not None and d_book < 1
         informs = d_recall is not None and d_recall < 1
@@ -133,15 +133,17 @@ def _domain_verdict(evaluator: Evaluator, domain: str
     return view.inform_f1()[1], view.book_rate(), final
 
 
-def failing_domains(evaluator: Evaluator) -> list[str]:
-    """The goal domains whose own part of the verdict fails: a requested slot not informed, a
-    booking missing or wrong, or (ConvLab-2) the final-goal check, each under the world's rules."""
-    out = []
+def failing_domains(evaluator: Evaluator
+                    ) -> dict[str, tuple[float | None, float | None, bool | None]]:
+    """The goal domains whose own part of the verdict fails (a requested slot not informed, a
+    booking missing or wrong, or ConvLab-2's final-goal check, each under the world's rules),
+    in goal order, with their (recall, book rate, final-goal check)."""
+    out = {}
     for d in evaluator.goal.domains:
-        recall, book, final = _domain_verdict(evaluator, d)
+        recall, book, final = verdict = _domain_verdict(evaluator, d)
         if (recall is not None and recall < 1) or (book is not None and book < 1) \
                 or final is False:
-            out.append(d)
+            out[d] = verdict
     return out
 
 
