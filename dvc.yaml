@@ -275,12 +275,15 @@ stages:
   evaluate:
     foreach: ${pairs}
     do:
-      cmd: python -m stages.evaluate --pair ${key} --out metrics/eval/${key}.json
+      cmd: >-
+        python -m stages.evaluate --pair ${key} --out metrics/eval/${key}.json
+        --dialogues metrics/dialogues/${key}.parquet
       deps:
         - stages/evaluate.py
         - metrics/params.json   # the params stage passed
         - dpwa_cli/pipeline/evaluate.py
         - dpwa_cli/pipeline/runs.py
+        - dpwa_cli/failures       # the failure causes and the per-dialogue table
         - models/policy/${key}
         - data/goals
       params:
@@ -293,15 +296,20 @@ stages:
       outs:
         - metrics/eval/${key}.json:     # per-seed and per-world details, read by report (cached)
             persist: true
+        - metrics/dialogues/${key}.parquet:   # every dialogue: verdict and failure causes (cached)
+            persist: true
 
   baseline:
     foreach: [rule, random, supervised-warmup]
     do:
-      cmd: python -m stages.evaluate --baseline ${item} --out metrics/eval/${item}.json
+      cmd: >-
+        python -m stages.evaluate --baseline ${item} --out metrics/eval/${item}.json
+        --dialogues metrics/dialogues/${item}.parquet
       deps:
         - stages/evaluate.py
         - metrics/params.json   # the params stage passed
         - dpwa_cli/pipeline/evaluate.py
+        - dpwa_cli/failures
         - dpwa_cli/sim
         - dpwa_cli/multiwoz
         - data/vocab
@@ -316,6 +324,8 @@ stages:
       outs:
         - metrics/eval/${item}.json:
             persist: true
+        - metrics/dialogues/${item}.parquet:
+            persist: true
 
   report:
     cmd: >-
@@ -327,7 +337,9 @@ stages:
       - dpwa_cli/pipeline/report.py
       - dpwa_cli/pipeline/machine.py   # the machine it records (provenance.json, results.md)
       - dpwa_cli/report
+      - dpwa_cli/failures       # the per-dialogue table's reader and the causes' order
       - metrics/eval            # all evaluate@* and baseline@* outputs
+      - metrics/dialogues       # their per-dialogue tables (why dialogues fail)
       - metrics/reward
       - metrics/data.json
       - metrics/pretrain.json

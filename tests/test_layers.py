@@ -22,17 +22,18 @@ ALLOWED = {
     "sim": {"multiwoz", "data"},
     "reward": {"multiwoz", "data"},
     "agents": {"multiwoz", "data", "sim", "reward"},
+    "failures": {"multiwoz", "sim"},
     "report": set(),
     "params_schema": {"multiwoz", "sim"},
     "params": {"params_schema"},
-    "pipeline": {"multiwoz", "data", "sim", "reward", "agents", "report", "params",
+    "pipeline": {"multiwoz", "data", "sim", "reward", "agents", "failures", "report", "params",
                  "params_schema"},
     "judges": set(),
     "help_text": set(),
     "cli_runs": {"multiwoz", "data", "sim", "reward", "agents", "report", "params",
                  "params_schema", "pipeline"},
-    "cli": {"help_text", "cli_runs", "multiwoz", "data", "sim", "reward", "agents", "report", "params", "params_schema",
-            "pipeline", "judges"},
+    "cli": {"help_text", "cli_runs", "multiwoz", "data", "sim", "reward", "agents", "failures",
+            "report", "params", "params_schema", "pipeline", "judges"},
 }
 
 

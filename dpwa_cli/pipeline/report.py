@@ -13,10 +13,13 @@ from dpwa_cli import metrics, params
 from dpwa_cli.atomic import atomic_path
 from dpwa_cli.digests import file_sha256
 from dpwa_cli.errors import DpwaError, shown
+from dpwa_cli.failures import table as dialogue_table
+from dpwa_cli.failures.causes import CAUSES
 from dpwa_cli.layout import (
     BASELINES,
     BEST_FILE,
     DATA_METRICS_FILE,
+    DIALOGUES_DIR,
     EVAL_DIR,
     FIGURES_DIR,
     HEADLINE_DIR,
@@ -35,14 +38,18 @@ from dpwa_cli.layout import (
     json_file,
     named,
     seed_dir_name,
+    rel,
+    table_file,
     tsv_file,
 )
 from dpwa_cli.pipeline.machine import one_line
 from dpwa_cli.report import (
     aggregate,
     claims,
+    failures,
     figures,
     flags,
+    intervals,
     monitor,
     provenance,
     results,
@@ -95,18 +102,23 @@ def run(p: dict, metrics_dir: Path, policy_dir: Path, out: Path, git_rev: str,
     judged = worlds.load_judges(judges_path if judges_path is not None else out / JUDGES_FILE)
     judges = worlds.current_judges(judged, judged_hashes(judged, policy_dir, warm_start))
     correlations = monitor.monitor_correlations(seed_curves)
-    ctx = replace(ctx, flags=flags.flags_of(curves))
+    ctx = replace(ctx, flags=flags.flags_of(curves), reach=intervals.reach_of(curves))
     per_seed = claims.seed_values(evals, judges, seed_curves)
+    dialogues = dialogue_tables(metrics_dir, evals)
     with atomic_path(out) as tmp:
         _carry_over(Path(out), tmp)
         figs = figures.write_figures(tmp / FIGURES_DIR, curves, evals, reward, monitor_model)
+        failure_figure = failures.write_figure(tmp / FIGURES_DIR, dialogues, CAUSES)
         (tmp / REPORT_CURVES_DIR).mkdir()
         for pair, curve in curves.items():
             aggregate.write_curve_tsv(tmp / REPORT_CURVES_DIR / tsv_file(pair), curve)
         (tmp / RESULTS_FILE).write_text(
             results.results_markdown(evals, reward, data, figs, list(curves), ctx, judges,
-                                     correlations, monitor_model, pretrain, transfer, per_seed))
+                                     correlations, monitor_model, pretrain, transfer, per_seed,
+                                     failures.section(dialogues, evals, CAUSES, failure_figure)))
         summary = results.summary_metrics(evals, reward, data)
+        if dialogues:
+            summary["failures"] = failures.summary(dialogues, CAUSES)
         metrics.write(tmp / REPORT_METRICS_FILE, summary)
         (tmp / HEADLINE_DIR).mkdir()
         files = results.headline_files(evals, reward)
@@ -161,6 +173,19 @@ def judged_hashes(judges: dict, policy_dir: Path, warm_start: Path | None
         else:
             path = warm_start if agent == WARM_START else None
         out[agent] = file_sha256(path) if path is not None else None
+    return out
+
+
+def dialogue_tables(metrics_dir: Path, evals: dict) -> dict[str, pd.DataFrame]:
+    """The per-dialogue table of every evaluated pair that has one, checked against its eval file
+    (DpwaError naming a corrupt or stale table)."""
+    out, sources = {}, {}
+    for name in evals:
+        path = Path(metrics_dir) / DIALOGUES_DIR / table_file(name)
+        if path.exists():
+            out[name] = dialogue_table.read(path).to_pandas()
+            sources[name] = rel(path, Path(metrics_dir).parent)
+    failures.check_against_evals(out, evals, sources)
     return out
 
 
