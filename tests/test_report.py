@@ -119,7 +119,7 @@ def test_table1_mean_std_not_run_paper_columns_and_settings():
     assert rows["dqn-human"][2:10] == ["0.877 ± 0.012", "14.50 ± 0.25", "7.00 ± 0.01", "10000",
                                        "", "0.870", "8.00 ± 0.01", "14.960"]
     assert rows["wdqn-human"][2:6] == ["not run"] * 4
-    assert rows["wdqn-human"][7:] == ["0.906", "not run", "13.580"]  # paper numbers when not run
+    assert rows["wdqn-human"][7:10] == ["0.906", "not run", "13.580"]  # paper numbers when not run
     # the intervals of the three means (equal seeds: a point) and the frames to 0.5 / 0.8
     assert rows["dqn-human"][10:] == ["[0.877, 0.877]", "[14.50, 14.50]", "[7.00, 7.00]",
                                       "—", "—"]  # no curve in the context

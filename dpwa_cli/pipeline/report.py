@@ -37,8 +37,8 @@ from dpwa_cli.layout import (
     WARM_START,
     json_file,
     named,
-    seed_dir_name,
     rel,
+    seed_dir_name,
     table_file,
     tsv_file,
 )
