@@ -15,19 +15,17 @@ from dpwa_cli import params
 from dpwa_cli.agents import registry
 from dpwa_cli.agents.checkpoint import POLICY_FORMAT, RunFiles, load_checkpoint, load_policy
 from dpwa_cli.agents.evaluation import run_episodes
-from dpwa_cli.atomic import lock
 from dpwa_cli.errors import DpwaError, shown
 from dpwa_cli.failures import table as dialogue_table
 from dpwa_cli.failures.record import DialogueRecorder, Played, play_recorded
 from dpwa_cli.layout import BASELINES, Layout
 from dpwa_cli.pipeline.executor import run_jobs
 from dpwa_cli.pipeline.runs import (
-    EVAL_KEYS,
     FINAL_EVAL_SEED_BASE,
     SeedJob,
+    evaluate_seed,
     final_eval_seeds,
     make_env_fn,
-    recover,
     summarise,
 )
 from dpwa_cli.pipeline.train import env_inputs, execution, inputs_for, jobs_for, seeds_from
@@ -73,21 +71,17 @@ def evaluate_pair(p: dict, pair: str, layout: Layout, seeds: list[int] | None = 
 
 
 def evaluate_seed_recorded(job: SeedJob) -> tuple[dict, list[dict]]:
-    """``runs.evaluate_seed`` (the same summary, computed by the same loop) and the table rows
-    of its dialogues in ``job.inputs.world``. Its steps are written out here because
-    pipeline/runs.py is a dependency of every train@ stage: recording re-runs no training."""
-    files = RunFiles(job.out_dir)
-    if not files.best.exists():
-        with lock(job.out_dir, f"a trainer of {job.pair} seed {job.seed}"):
-            recover(job.out_dir)  # a retraining killed while it moved in
-    if not files.best.exists():
-        raise DpwaError(f"{files.best}: no trained policy (run `dvc repro train@{job.pair}`)")
-    policy, payload = load_policy(files.best)
-    env = DialogueRecorder(make_env_fn(job.inputs)(0))
-    result = run_episodes(policy, env, job.eval_seeds)
-    summary = {"frames": payload.get("frames"), **{k: result.get(k) for k in EVAL_KEYS}}
-    return summary, dialogue_table.rows_of(env.played, job.seed, job.inputs.world or "dpwa",
-                                           FINAL_EVAL_SEED_BASE)
+    """``runs.evaluate_seed``'s summary and the table rows of its dialogues in
+    ``job.inputs.world`` (the recorder only watches: the same dialogues, the same numbers)."""
+    recorders: list[DialogueRecorder] = []
+
+    def record(env):
+        recorders.append(DialogueRecorder(env))
+        return recorders[-1]
+
+    summary = evaluate_seed(job, wrap=record)
+    return summary, dialogue_table.rows_of(recorders[0].played, job.seed,
+                                           job.inputs.world or "dpwa", FINAL_EVAL_SEED_BASE)
 
 
 def evaluate_pair_dialogues(p: dict, pair: str, layout: Layout, seeds: list[int] | None = None,

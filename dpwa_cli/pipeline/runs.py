@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -219,8 +221,9 @@ def _finished(files: RunFiles) -> bool:
                                           .get("finished"))
 
 
-def evaluate_seed(job: SeedJob) -> dict:
-    """The best checkpoint of one seed on ``job.eval_seeds`` (fresh goals)."""
+def evaluate_seed(job: SeedJob, wrap: Callable[[Any], Any] | None = None) -> dict:
+    """The best checkpoint of one seed on ``job.eval_seeds`` (fresh goals); ``wrap`` wraps the
+    evaluation env (the evaluate stage's dialogue recorder), and must not change what it plays."""
     files = RunFiles(job.out_dir)
     if not files.best.exists():
         with lock(job.out_dir, f"a trainer of {job.pair} seed {job.seed}"):
@@ -229,7 +232,7 @@ def evaluate_seed(job: SeedJob) -> dict:
         raise DpwaError(f"{files.best}: no trained policy (run `dvc repro train@{job.pair}`)")
     policy, payload = load_policy(files.best)
     env = make_env_fn(job.inputs)(0)
-    result = run_episodes(policy, env, job.eval_seeds)
+    result = run_episodes(policy, wrap(env) if wrap else env, job.eval_seeds)
     return {"frames": payload.get("frames"), **{k: result.get(k) for k in EVAL_KEYS}}
 
 
