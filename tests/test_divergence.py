@@ -153,6 +153,10 @@ def test_diverged_flag_on_constructed_curves() -> None:
     # the expert memory's states alone run away
     assert DIVERGED in curve_flags(_curve(stable, [0.0, 40.0, 90.0, 300.0, 970.0, 4700.0]))
     assert DIVERGED not in curve_flags(_curve(stable, [0.0, 40.0, 70.0, 79.0, 80.0, 75.0]))
+    # an early overshoot that comes back below the bound (as WDQN's first 20k frames do)
+    assert DIVERGED not in curve_flags(_curve(stable, [0.0, 130.0, 102.0, 88.0, 70.0, 67.0]))
+    # above the bound at the end, though it peaked earlier: still diverged
+    assert DIVERGED in curve_flags(_curve(stable, [0.0, 40.0, 300.0, 200.0, 150.0, 120.0]))
     # a PPO curve has no Q columns: never flagged
     ppo = [{k: v for k, v in r.items() if not k.startswith("q_")} for r in _curve([1e4] * 6)]
     assert DIVERGED not in curve_flags(ppo)

@@ -7,10 +7,12 @@ success (``reports/curves/<pair>.tsv``: frames, success_mean, success_std, seeds
 * **no gain**: the peak minus the starting value (frame 0) is within two standard errors of
   their difference (each point's std / √seeds), so training did not measurably improve on where
   it started;
-* **diverged** (DQN family): at some evaluation the mean over seeds of max_a Q, on the agent's
-  own states or on the expert memory's (columns ``q_own_mean``, ``q_expert_mean``), exceeds
-  :data:`RETURN_BOUND`, the largest return a dialogue can earn (docs/reference.md "Q-value
-  bound"): no policy's value can be that high, so the estimates have run away.
+* **diverged** (DQN family): at the curve's last evaluation the mean over seeds of max_a Q, on
+  the agent's own states or on the expert memory's (columns ``q_own_mean``, ``q_expert_mean``),
+  exceeds :data:`RETURN_BOUND`, the largest return a dialogue can earn (docs/reference.md
+  "Q-value bound"): no policy's value can be that high, so the estimates have run away. The
+  last evaluation, not any: early in training Q overshoots the bound for a while and comes back
+  (the max over noisy estimates), which is not a divergence.
 """
 
 from __future__ import annotations
@@ -36,8 +38,8 @@ NOTE = (f"*flag* (from the mean curve, `reports/curves/`): **{COLLAPSED}**: the 
         f"then a mid-training peak); **{STILL_RISING}**: over the last {TAIL:.0%} of the budget "
         f"the least-squares slope exceeds {RISING_PER_10K} success per 10k frames; "
         f"**{NO_GAIN}**: peak − start is within two standard errors of the difference (each "
-        f"point's std / √seeds); **{DIVERGED}**: at some evaluation the mean over seeds of "
-        f"max_a Q on the agent's own or the expert memory's states exceeds {RETURN_BOUND:g}, the "
+        f"point's std / √seeds); **{DIVERGED}**: at the last evaluation the mean over seeds "
+        f"of max_a Q on the agent's own or the expert memory's states exceeds {RETURN_BOUND:g}, the "
         "largest return a dialogue can earn (docs/reference.md), so the Q-values ran away.")
 
 
@@ -76,16 +78,20 @@ def curve_flags(rows: Sequence[Mapping[str, float]]) -> list[str]:
 
     if frames[0] == 0 and mean[peak] - mean[0] <= 2 * math.hypot(se(peak), se(0)):
         flags.append(NO_GAIN)
-    if (top := max_q(rows)) is not None and top > RETURN_BOUND:
+    if (top := final_q(rows)) is not None and top > RETURN_BOUND:
         flags.append(DIVERGED)
     return flags
 
 
-def max_q(rows: Sequence[Mapping[str, float]]) -> float | None:
-    """The largest mean max_a Q of a curve's rows (own or expert states), None without any."""
-    values = [float(r[c]) for r in rows for c in Q_COLUMNS
-              if r.get(c) is not None and not math.isnan(float(r[c]))]
-    return max(values) if values else None
+def final_q(rows: Sequence[Mapping[str, float]]) -> float | None:
+    """The larger mean max_a Q (own or expert states) of the last of a curve's rows that has
+    one, None without any."""
+    for r in reversed(rows):
+        values = [float(r[c]) for c in Q_COLUMNS
+                  if r.get(c) is not None and not math.isnan(float(r[c]))]
+        if values:
+            return max(values)
+    return None
 
 
 def flags_of(curves: Mapping[str, pd.DataFrame]) -> dict[str, str]:
