@@ -5,6 +5,7 @@ prints the means so far in one line and exits 130."""
 from __future__ import annotations
 
 import random
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -65,6 +66,13 @@ def test_episode_seeds_stream_without_a_list() -> None:
     assert [next(seeds) for _ in range(5)] == episode_seeds(3, 5)
 
 
+def _default_sigint() -> None:
+    """The child starts with SIGINT's default action, as from a terminal: an ignored SIGINT is
+    inherited through exec (DVC's stage runner ignores it while a command runs, and may leave it
+    so in the test process), and Python then installs no KeyboardInterrupt handler at all."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_simulate_any_count_and_ctrl_c_says_one_line(tmp_path: Path) -> None:
     root = tmp_path / "project"
     root.mkdir()
@@ -76,7 +84,7 @@ def test_simulate_any_count_and_ctrl_c_says_one_line(tmp_path: Path) -> None:
         [sys.executable, "-m", "dpwa_cli.cli", "simulate", "--agent", "interrupter:Interrupter",
          "--agent-path", str(tmp_path / "agents"), "--goal-split", "goals.json.zip",
          "--dialogues", str(HUGE), "--turn-timeout", "0"],
-        cwd=root, capture_output=True, text=True, timeout=120)
+        cwd=root, capture_output=True, text=True, timeout=120, preexec_fn=_default_sigint)
     assert done.returncode == 130, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
