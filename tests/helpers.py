@@ -203,3 +203,35 @@ def project_copy(tmp: Path) -> Path:
     for name in ("dvc.yaml", "params.yaml", "pairs.yaml", ".dvcignore"):
         shutil.copy2(REPO / name, root / name)
     return root
+
+
+def write_tiny_project(root: Path) -> Path:
+    """:func:`write_project` of the tiny world with every goal model under ``data/goals``."""
+    from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
+    from dpwa_cli.sim.world import GOAL_MODEL_NAMES
+    from tests.fixtures.tiny_world import TABLES, tiny_split, tiny_vocab
+
+    write_project(root, TABLES, tiny_vocab())
+    model = estimate_goal_model(tiny_split())
+    for name in GOAL_MODEL_NAMES:
+        save_goal_model(model, root / "data/goals" / f"{name}.json")
+    return root
+
+
+def write_env_artifacts(tmp_path: Path) -> tuple[Path, Path, Path]:
+    """The tiny world's DB folder, vocabulary and goal split as loose files (no project):
+    what ``gym.make(..., db_dir=, vocab_path=, goal_split=)`` reads."""
+    import json
+
+    from dpwa_cli.data.convlab import save_split
+    from tests.fixtures.tiny_world import TABLES, TAXI, tiny_split, tiny_vocab
+
+    db_dir = tmp_path / "db"
+    db_dir.mkdir()
+    for domain, data in {**TABLES, "taxi": TAXI}.items():
+        (db_dir / f"{domain}_db.json").write_text(json.dumps(data))
+    vocab = tmp_path / "actions.json"
+    vocab.write_text(json.dumps(tiny_vocab().to_json()))
+    split = tmp_path / "goals.json"
+    save_split(tiny_split(), split)
+    return db_dir, vocab, split

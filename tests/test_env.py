@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import warnings
 import zlib
 from pathlib import Path
@@ -12,13 +11,13 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from dpwa_cli.data.convlab import save_split
 from dpwa_cli.errors import DpwaError
 from dpwa_cli.sim import ENV_ID
 from dpwa_cli.sim.env import MultiWozEnv, SimResources
 from dpwa_cli.sim.session import SessionConfig, episode_seeds
 from dpwa_cli.sim.vector import BatchedSessions, VectorMultiWozEnv
-from tests.fixtures.tiny_world import TABLES, TAXI, tiny_split, tiny_vocab
+from tests.fixtures.tiny_world import TABLES, tiny_split, tiny_vocab
+from tests.helpers import write_env_artifacts
 
 
 def _policy(obs: np.ndarray, n: int = 150) -> int:
@@ -102,14 +101,7 @@ def test_success_criterion_and_cap_truncation(res: SimResources) -> None:
 
 
 def test_env_from_artifact_paths(tmp_path: Path) -> None:
-    db_dir = tmp_path / "db"
-    db_dir.mkdir()
-    for domain, data in {**TABLES, "taxi": TAXI}.items():
-        (db_dir / f"{domain}_db.json").write_text(json.dumps(data))
-    vocab_path = tmp_path / "actions.json"
-    vocab_path.write_text(json.dumps(tiny_vocab().to_json()))
-    split = tmp_path / "goals.json"
-    save_split(tiny_split(), split)
+    db_dir, vocab_path, split = write_env_artifacts(tmp_path)
     env = gym.make(ENV_ID, db_dir=str(db_dir), vocab_path=str(vocab_path),
                    goal_split=str(split))
     obs, _ = env.reset(seed=0)

@@ -12,9 +12,7 @@ import sys
 from pathlib import Path
 
 from dpwa_cli.sim import ENV_ID
-from dpwa_cli.sim.synth import save_split
-from tests.fixtures.tiny_world import TABLES, TAXI, tiny_split, tiny_vocab
-from tests.helpers import REPO
+from tests.helpers import REPO, write_env_artifacts
 
 #: what Gymnasium 0.29's loader does with each entry point of the group, then what it registered
 LOAD_AS_GYMNASIUM_DOES = """
@@ -61,12 +59,5 @@ def test_the_entry_point_registers_the_env_without_torch() -> None:
 
 
 def test_gymnasium_makes_the_env_from_its_module_id(tmp_path: Path) -> None:
-    db_dir = tmp_path / "db"
-    db_dir.mkdir()
-    for domain, data in {**TABLES, "taxi": TAXI}.items():
-        (db_dir / f"{domain}_db.json").write_text(json.dumps(data))
-    vocab = tmp_path / "actions.json"
-    vocab.write_text(json.dumps(tiny_vocab().to_json()))
-    split = tmp_path / "goals.json"
-    save_split(tiny_split(), split)
+    db_dir, vocab, split = write_env_artifacts(tmp_path)
     assert _fresh(MAKE_WITH_MODULE, str(db_dir), str(vocab), str(split)) == "True"

@@ -86,16 +86,9 @@ def test_readme_command_parses_and_has_help(line: str) -> None:
 @pytest.fixture(scope="module")
 def tiny_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny world (fixtures/tiny_world.py) as a project: DB, vocabulary, every goal model."""
-    from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
-    from dpwa_cli.sim.world import GOAL_MODEL_NAMES
-    from tests.fixtures.tiny_world import TABLES, tiny_split, tiny_vocab
-    from tests.helpers import write_project
+    from tests.helpers import write_tiny_project
 
-    root = write_project(tmp_path_factory.mktemp("readme"), TABLES, tiny_vocab())
-    model = estimate_goal_model(tiny_split())
-    for name in GOAL_MODEL_NAMES:
-        save_goal_model(model, root / "data/goals" / f"{name}.json")
-    return root
+    return write_tiny_project(tmp_path_factory.mktemp("readme"))
 
 
 def test_readme_gym_make_line_runs(tiny_project: Path, monkeypatch) -> None:

@@ -17,16 +17,9 @@ pytestmark = pytest.mark.usefixtures("one_thread")
 @pytest.fixture(scope="module")
 def tiny_project(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny world (fixtures/tiny_world.py) as a project: DB, vocabulary, every goal model."""
-    from dpwa_cli.multiwoz.goals import estimate_goal_model, save_goal_model
-    from dpwa_cli.sim.world import GOAL_MODEL_NAMES
-    from tests.fixtures.tiny_world import TABLES, tiny_split, tiny_vocab
-    from tests.helpers import write_project
+    from tests.helpers import write_tiny_project
 
-    root = write_project(tmp_path_factory.mktemp("readme-vec"), TABLES, tiny_vocab())
-    model = estimate_goal_model(tiny_split())
-    for name in GOAL_MODEL_NAMES:
-        save_goal_model(model, root / "data/goals" / f"{name}.json")
-    return root
+    return write_tiny_project(tmp_path_factory.mktemp("readme-vec"))
 
 
 def test_readme_make_vec_gives_the_batched_env(tiny_project: Path, monkeypatch) -> None:
