@@ -326,11 +326,6 @@ class DialogueSession:
 
 # --- whole runs -------------------------------------------------------------------------------
 
-def _mean(values: Sequence[float | None]) -> float | None:
-    vals = [v for v in values if v is not None]
-    return sum(vals) / len(vals) if vals else None
-
-
 class RunningMetrics:
     """The mean metrics of a run as its episodes arrive, in constant memory: :meth:`result` is
     what :func:`aggregate` gives for the same episodes in the same order (the same sums)."""
