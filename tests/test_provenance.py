@@ -108,6 +108,11 @@ def test_git_state_of_a_checkout(tmp_path):
     assert state["dirty"] is False and len(state["revision"]) >= 7
     (tmp_path / "reports" / "r.md").write_text("2")  # the report's own outputs do not count
     assert provenance.git_state(tmp_path)["dirty"] is False
+    (tmp_path / "params.yaml").write_text("a: 1")
+    subprocess.run([*git, "add", "params.yaml"], cwd=tmp_path, check=True)
+    subprocess.run([*git, "commit", "-qm", "p"], cwd=tmp_path, check=True)
+    (tmp_path / "params.yaml").write_text("a: 2")  # dvc exp run -S; recorded in reports/run/
+    assert provenance.git_state(tmp_path)["dirty"] is False
     (tmp_path / "a.txt").write_text("2")
     assert provenance.git_state(tmp_path)["dirty"] is True
 

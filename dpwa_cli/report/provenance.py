@@ -21,8 +21,12 @@ REPORT_STAGE = "report"
 
 
 def git_state(root: Path) -> dict:
-    """{"revision": short HEAD or "unknown", "dirty": tracked changes outside reports/, or
-    None outside a git checkout}."""
+    """{"revision": short HEAD or "unknown", "dirty": tracked changes outside reports/ and
+    params.yaml, or None outside a git checkout}.
+
+    params.yaml is left out because the run's own copy is recorded whole in reports/run/: a run
+    made with ``dvc exp run -S`` (which writes its values into params.yaml) is still the
+    committed code, and its values are what reports/run/params.yaml shows."""
     def git(*args: str) -> str | None:
         try:
             out = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True,
@@ -32,7 +36,8 @@ def git_state(root: Path) -> dict:
         return out.stdout if out.returncode == 0 else None
 
     rev = git("rev-parse", "--short", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)reports")
+    status = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)reports",
+                 ":(exclude)params.yaml")
     return {"revision": rev.strip() if rev and rev.strip() else "unknown",
             "dirty": None if status is None else bool(status.strip())}
 
@@ -61,4 +66,5 @@ def write_run(out: Path, params_path: Path, lock_path: Path | None, state: dict,
             "report_revision": state.get("revision"), "dirty": state.get("dirty"),
             "dvc_lock": has_lock, **({"machine": machine} if machine else {}),
             "note": "params.yaml and dvc.lock are the run's own; the revision is the one the "
-                    "report stage ran at; dirty: tracked files outside reports/ differed from it"})
+                    "report stage ran at; dirty: tracked files outside reports/ and params.yaml "
+                    "(recorded in run/params.yaml) differed from it"})
