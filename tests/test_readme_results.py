@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -57,3 +59,39 @@ def test_headline_row_quotes_the_committed_report(row):
         assert paper == PPO_TEXT[pair], pair
     else:
         assert paper == "—", pair
+
+
+def _headline_tool(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / "tools" / "readme_headline.py"), *args],
+                          cwd=REPO, capture_output=True, text=True, timeout=120, check=False)
+
+
+def test_headline_tool_rebuilds_the_table_from_a_report(tmp_path: Path) -> None:
+    """tools/readme_headline.py: the committed README is current against the committed report,
+    a changed summary rewrites its row (and only the table), and a missing one is named."""
+    readme, metrics = tmp_path / "README.md", tmp_path / "metrics"
+    metrics.mkdir()
+    readme.write_text(committed("README.md"))
+    pairs = [_pair(r[1]) for r in headline_rows(readme.read_text())]
+    for pair in pairs:
+        (metrics / f"{pair}.json").write_text(committed(f"reports/metrics/{pair}.json"))
+    common = ["--readme", str(readme), "--metrics", str(metrics)]
+    assert _headline_tool(*common, "--check").returncode == 0
+
+    summary = json.loads((metrics / "dqn-human.json").read_text())
+    summary.update(success=0.8771, success_convlab2=0.1229)
+    (metrics / "dqn-human.json").write_text(json.dumps(summary))
+    assert _headline_tool(*common, "--check").returncode == 1
+    before = readme.read_text()
+    assert _headline_tool(*common).returncode == 0
+    after = readme.read_text()
+    row = next(r for r in headline_rows(after) if r[1] == "`dqn-human`")
+    assert row[2:] == ["0.877", "0.123", f"{TABLE1['dqn-human'][0]:.3f}"]
+    assert headline_rows(after)[1:] == [r for r in headline_rows(before) if r[1] != "`dqn-human`"]
+    assert after.split(START)[0] == before.split(START)[0]
+    assert after.split(END)[1] == before.split(END)[1]
+
+    (metrics / "gail-adv.json").unlink()
+    done = _headline_tool(*common)
+    assert done.returncode == 1 and "gail-adv.json: missing" in done.stderr
+    assert readme.read_text() == after
