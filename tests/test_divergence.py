@@ -65,7 +65,9 @@ BEFORE = {
 
 
 #: the machine BEFORE was recorded on (pipeline.machine.describe())
-RECORDED_ON = {"machine": "x86_64", "cpu": "AMD EPYC", "numpy": "2.4.6",
+# kernel_path too: an AMD EPYC with AVX-512 takes other kernels (ours and OpenBLAS's) than the
+# AVX2 one the hashes were recorded on, and its bytes differ
+RECORDED_ON = {"machine": "x86_64", "cpu": "AMD EPYC", "kernel_path": "avx2", "numpy": "2.4.6",
                "numpy_blas": "scipy-openblas 0.3.31.188.0"}
 
 
